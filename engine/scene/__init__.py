@@ -1,0 +1,1 @@
+"""USD stage -> entities (the loader arrives in the next commit)."""

@@ -1,0 +1,1 @@
+"""Package marker: lets setuptools ship shaders/ as engine._shaders (see pyproject.toml)."""
