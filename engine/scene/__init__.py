@@ -1,1 +1,5 @@
-"""USD stage -> entities (the loader arrives in the next commit)."""
+"""USD stage -> entities: :func:`load_scene` (engine/scene/load.py) and its helpers."""
+
+from engine.scene.load import LoadedScene, SceneError, load_scene
+
+__all__ = ["LoadedScene", "SceneError", "load_scene"]

@@ -1,0 +1,170 @@
+"""`speculum`: the command line.
+
+    speculum render [SCENE] [-o OUT] [--size WxH] [--camera PRIM] [--frames N] [--view NAME]
+                    [--set NAME.FIELD=VALUE ...]
+    speculum check SCENE
+
+SCENE defaults to the built-in demo scene. OUT's suffix picks the output: .png is tonemapped 8-bit
+sRGB; .exr and .npy hold the linear HDR radiance before exposure and tonemapping (row 0 at the top).
+A render runs whole frames, scripts included, so a scene looks the same in the player and here.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+from engine import resources
+from engine.components.effects import EFFECTS
+from engine.settings import SettingError, apply_override, parse_override
+
+if TYPE_CHECKING:
+    from engine.scene.load import LoadedScene
+    from engine.world import World
+
+log = logging.getLogger("speculum")
+
+
+class CliError(Exception):
+    """A problem with the command's input: printed as one line, exit status 2."""
+
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--size {text!r}: expected WIDTHxHEIGHT, e.g. 1280x720") from None
+    if not (1 <= w <= 16384 and 1 <= h <= 16384):
+        raise argparse.ArgumentTypeError(f"--size {text!r}: each side must be in 1..16384")
+    return w, h
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="speculum", description="USD scenes, lit by a deferred PBR renderer.")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    render = sub.add_parser("render", help="render a scene headless to an image")
+    render.add_argument("scene", nargs="?", type=Path, help="USD file (default: the built-in demo scene)")
+    render.add_argument("-o", "--output", type=Path, default=Path("render.png"),
+                        help="output file: .png (sRGB 8-bit), .exr or .npy (linear HDR); default render.png")
+    render.add_argument("--size", type=_size, default=(1280, 720), help="WIDTHxHEIGHT, default 1280x720")
+    render.add_argument("--camera", metavar="PRIM", help="camera prim path (default: the scene's first camera)")
+    render.add_argument("--frames", type=int, default=1, help="frames to run; the last is written (default 1)")
+    render.add_argument("--view", metavar="NAME", help="debug view (lighting.view): lit, albedo, normal, ...")
+    render.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME.FIELD=VALUE",
+                        help="override a camera setting, e.g. lighting.ambient=0 (repeatable)")
+
+    check = sub.add_parser("check", help="load a scene and report what the engine makes of it")
+    check.add_argument("scene", nargs="?", type=Path, help="USD file (default: the built-in demo scene)")
+    check.add_argument("--camera", metavar="PRIM")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        if args.command == "render":
+            return _render(args)
+        return _check(args)
+    except CliError as error:
+        print(f"speculum {args.command}: {error}", file=sys.stderr)  # noqa: T201
+        return 2
+
+
+def _open_scene(scene: Path | None, camera: str | None) -> tuple[World, LoadedScene]:
+    from engine.scene.load import SceneError, load_scene
+    from engine.world import World
+
+    path = scene if scene is not None else resources.demo_scene()
+    world = World(path.stem)
+    try:
+        loaded = load_scene(path, world, camera=camera)
+    except SceneError as error:
+        world.close()
+        raise CliError(str(error)) from None
+    return world, loaded
+
+
+def _camera_overrides(world: World, overrides: list[str], view: str | None) -> None:
+    try:
+        parsed = [parse_override(text) for text in overrides]
+        if view is not None:
+            parsed.append(parse_override(f"lighting.view={view}"))
+    except SettingError as error:
+        raise CliError(str(error)) from None
+    if not parsed:
+        return
+    camera = world.active_camera
+    if camera is None:
+        raise CliError("--set/--view need a camera, and the scene has none")
+    components = {name: c for name, cls in EFFECTS.items() if (c := world.try_component(camera, cls)) is not None}
+    present = set(components)
+    try:
+        for name, field_name, value in parsed:
+            apply_override(components, name, field_name, value)
+    except SettingError as error:
+        raise CliError(str(error)) from None
+    for name in set(components) - present:
+        world.add_component(camera, components[name])
+
+
+def _render(args: argparse.Namespace) -> int:
+    from engine import imageio
+    from engine.app import App
+    from engine.render.gpu import create_context
+    from engine.render.lighting import VIEWS
+    from engine.render.renderer import Renderer
+    from engine.systems.render import RenderSystem
+
+    out: Path = args.output
+    if out.suffix.lower() not in imageio.SUFFIXES:
+        raise CliError(f"-o {out}: unknown output type; use one of {', '.join(imageio.SUFFIXES)}")
+    if args.frames < 1:
+        raise CliError("--frames must be at least 1")
+    if args.view is not None and args.view not in VIEWS:
+        raise CliError(f"--view {args.view}: unknown view; valid ones: {', '.join(VIEWS)}")
+    world, loaded = _open_scene(args.scene, args.camera)
+    _camera_overrides(world, args.overrides, args.view)
+    renderer = Renderer(create_context(), size=args.size)
+    app = App(world, render=RenderSystem(renderer))
+    t0 = time.perf_counter()
+    app.run(args.frames)
+    elapsed = time.perf_counter() - t0
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if out.suffix.lower() in imageio.LINEAR_SUFFIXES:
+        imageio.write_linear(out, renderer.read_hdr())
+    else:
+        imageio.write_png(out, renderer.read_ldr())
+    log.info("%s: %d frame(s) at %dx%d in %.2f s -> %s", loaded.root_layer, args.frames, *args.size, elapsed, out)
+    app.close()
+    renderer.release()
+    return 0
+
+
+def _check(args: argparse.Namespace) -> int:
+    from engine.components import Camera, DirectionalLight, MeshRenderer
+
+    world, loaded = _open_scene(args.scene, args.camera)
+    lines = [
+        f"scene: {loaded.root_layer}",
+        f"entities: {len(world)}",
+        f"meshes: {len(world.get_component(MeshRenderer))} ({len(world.meshes)} distinct)",
+        f"materials: {len(world.materials) - 1}",
+        f"cameras: {len(world.get_component(Camera))}; active: {loaded.camera or 'none'}",
+        f"distant lights: {len(world.get_component(DirectionalLight))}",
+    ]
+    print("\n".join(lines))  # noqa: T201
+    world.close()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,102 @@
+"""FrameData: everything the renderer needs for one frame, extracted from the World by RenderSystem.
+
+Plain data (STYLE.md 3 and 5): the renderer never sees the World, RenderSystem never sees GL.
+Matrices are numpy float64 (4, 4) in the mathematical convention (column vectors, ``p' = M @ p``,
+stored row-major); passes transpose them when writing GL uniforms (``m.T.astype('f4').tobytes()``).
+World space is right-handed, +Y up, metres; the camera looks down its local -Z (OpenGL / USD).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from engine.components.effects import Lighting, Tonemap
+from engine.components.render import Material, MeshData
+
+
+def _eye() -> np.ndarray:
+    return np.eye(4)
+
+
+@dataclass(slots=True)
+class LightData:
+    """One directional light as the lighting pass shades it.
+
+    direction: (3,) world-space unit vector from the surface toward the light (the light's world +Z).
+    radiance: (3,) linear RGB, color * illuminance: the irradiance it gives a surface facing it.
+    """
+
+    direction: np.ndarray
+    radiance: np.ndarray
+
+
+@dataclass(slots=True)
+class Draw:
+    """One mesh instance: mesh `mesh` (cached on the GPU under `mesh_key`) at `world` with `material`.
+
+    world: (4, 4) float64 object-to-world matrix.
+    """
+
+    mesh_key: str
+    mesh: MeshData
+    world: np.ndarray
+    material: Material
+
+
+@dataclass(slots=True)
+class FrameData:
+    """One frame to draw. The defaults draw nothing: a frame of ambient sky.
+
+    view: (4, 4) world-to-view. projection: (4, 4) view-to-clip (OpenGL clip space, z in [-1, 1]).
+    camera_position: (3,) world, metres. near, far: clip distances in metres.
+    lighting, tonemap: the camera's settings (defaults when the camera has none).
+    lights: directional lights. draws: what to draw, in order.
+    mesh_keys: every key of World.meshes; the mesh cache releases GPU meshes whose key is not in it
+    (None keeps them all).
+    """
+
+    view: np.ndarray = field(default_factory=_eye)
+    projection: np.ndarray = field(default_factory=_eye)
+    camera_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    near: float = 0.1
+    far: float = 1000.0
+    lighting: Lighting = field(default_factory=Lighting)
+    tonemap: Tonemap = field(default_factory=Tonemap)
+    lights: list[LightData] = field(default_factory=list)
+    draws: list[Draw] = field(default_factory=list)
+    mesh_keys: frozenset[str] | None = None
+
+    @property
+    def view_projection(self) -> np.ndarray:
+        """(4, 4) world-to-clip, projection @ view."""
+        return self.projection @ self.view
+
+
+def perspective(vertical_fov: float, aspect: float, near: float, far: float) -> np.ndarray:
+    """(4, 4) OpenGL perspective projection (gluPerspective): view space -> clip space.
+
+    vertical_fov: radians in (0, pi). aspect: width / height. near, far: metres, 0 < near < far.
+    Maps view-space z = -near to NDC z = -1 and z = -far to +1.
+    """
+    if not 0.0 < vertical_fov < math.pi:
+        raise ValueError(f"vertical_fov must be in (0, pi) radians, got {vertical_fov}")
+    if not 0.0 < near < far:
+        raise ValueError(f"need 0 < near < far, got near={near}, far={far}")
+    if aspect <= 0.0:
+        raise ValueError(f"aspect must be > 0, got {aspect}")
+    f = 1.0 / math.tan(vertical_fov / 2.0)
+    m = np.zeros((4, 4))
+    m[0, 0] = f / aspect
+    m[1, 1] = f
+    m[2, 2] = (far + near) / (near - far)
+    m[2, 3] = 2.0 * far * near / (near - far)
+    m[3, 2] = -1.0
+    return m
+
+
+def gl_matrix(m: np.ndarray) -> bytes:
+    """Bytes of a (4, 4) or (3, 3) mathematical matrix as a GL mat4/mat3 uniform (column-major float32)."""
+    return np.ascontiguousarray(m.T, dtype="f4").tobytes()

@@ -1,0 +1,114 @@
+"""Renderer: the deferred pipeline behind RenderSystem — targets, caches and the ordered pass list.
+
+The pass list below is the whole pipeline (STYLE.md 4): each pass is one module of engine/render/
+with one shader folder, declares the targets it writes when built and reads earlier passes' targets
+by name. Adding a pass is one line here.
+
+Readback helpers return images with row 0 at the TOP (numpy/PIL order); GL's row 0 is the bottom.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+import moderngl
+import numpy as np
+
+from engine.render import gbuffer, lighting, tonemap
+from engine.render.frame import FrameData
+from engine.render.gbuffer import GBufferPass
+from engine.render.lighting import LightingPass
+from engine.render.meshes import MeshCache
+from engine.render.shaders import ShaderLibrary
+from engine.render.targets import Targets
+from engine.render.tonemap import TonemapPass
+
+
+class Pass(Protocol):
+    """One step of the frame: reads and writes named targets."""
+
+    def run(self, frame: FrameData) -> None: ...
+
+    def release(self) -> None: ...
+
+
+class Renderer:
+    """Draws FrameData into offscreen targets of `size` (width, height) pixels on `ctx`.
+
+    `shaders` may be shared between renderers (programs compile once); by default each renderer
+    makes its own library over the shipped shaders folder.
+    """
+
+    def __init__(
+        self,
+        ctx: moderngl.Context,
+        size: tuple[int, int] = (640, 480),
+        shaders: ShaderLibrary | None = None,
+    ) -> None:
+        self.ctx = ctx
+        self._owns_shaders = shaders is None
+        self.shaders = shaders if shaders is not None else ShaderLibrary(ctx)
+        self.targets = Targets(ctx, size)
+        self.meshes = MeshCache(ctx)
+        self.passes: list[Pass] = [
+            GBufferPass(ctx, self.shaders, self.targets, self.meshes),
+            LightingPass(ctx, self.shaders, self.targets),
+            TonemapPass(ctx, self.shaders, self.targets),
+        ]
+
+    @property
+    def size(self) -> tuple[int, int]:
+        """(width, height) in pixels."""
+        return self.targets.size
+
+    @property
+    def output(self) -> moderngl.Texture:
+        """The RGBA8 sRGB output texture (GL orientation), e.g. for a window to blit."""
+        return self.targets[tonemap.LDR]
+
+    def resize(self, width: int, height: int) -> None:
+        """Render at `width` x `height` pixels from the next frame on (targets are recreated)."""
+        self.targets.resize((width, height))
+
+    def render(self, frame: FrameData) -> None:
+        """Draw one frame; the results stay in the targets until the next render."""
+        for step in self.passes:
+            step.run(frame)
+
+    # -- readback -----------------------------------------------------------------------------
+
+    def read_hdr(self) -> np.ndarray:
+        """(H, W, 3) float32 linear radiance before exposure and tone mapping; row 0 at the top."""
+        return self._read(lighting.HDR, 4, np.float16)[..., :3].astype(np.float32)
+
+    def read_ldr(self) -> np.ndarray:
+        """(H, W, 3) uint8 sRGB-encoded output; row 0 at the top."""
+        return self._read(tonemap.LDR, 4, np.uint8)[..., :3].copy()
+
+    def read_gbuffer(self) -> dict[str, np.ndarray]:
+        """The G-buffer, row 0 at the top (formats in engine.render.gbuffer):
+
+        rt0: (H, W, 4) uint8 albedo.rgb, roughness (value * 255). rt1: (H, W, 4) float32 normal.xyz,
+        metallic. emissive: (H, W, 3) float32 radiance. depth: (H, W) float32 window depth 0..1.
+        """
+        return {
+            "rt0": self._read(gbuffer.ALBEDO_ROUGHNESS, 4, np.uint8).copy(),
+            "rt1": self._read(gbuffer.NORMAL_METALLIC, 4, np.float16).astype(np.float32),
+            "emissive": self._read(gbuffer.EMISSIVE, 4, np.float16)[..., :3].astype(np.float32),
+            "depth": self._read(gbuffer.DEPTH, 1, np.float32)[..., 0].copy(),
+        }
+
+    def _read(self, name: str, components: int, dtype: type[np.generic]) -> np.ndarray:
+        texture = self.targets[name]
+        width, height = texture.size
+        data = np.frombuffer(texture.read(alignment=1), dtype=dtype)
+        return data.reshape(height, width, components)[::-1]
+
+    def release(self) -> None:
+        """Release every GPU object this renderer made (and its shader library if it made it)."""
+        for step in self.passes:
+            step.release()
+        self.meshes.release()
+        self.targets.release()
+        if self._owns_shaders:
+            self.shaders.release()

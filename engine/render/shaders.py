@@ -1,0 +1,381 @@
+"""The shader library: GLSL files under ``shaders/`` with ``#include``, ``#define`` injection and a cache.
+
+Sources
+    A program is named by its stage files relative to the shaders root (``engine.resources.shaders_dir()``),
+    e.g. ``gbuffer/gbuffer.vert`` + ``gbuffer/gbuffer.frag`` or ``lighting/lighting.comp``. The stage
+    is given by the call (:meth:`ShaderLibrary.program` or :meth:`ShaderLibrary.compute`), not the name.
+
+``#include "path"``
+    Resolved relative to the including file's folder first, then to the shaders root. Semantics are
+    *include once* (like ``#pragma once``): a file included a second time in the same program expands
+    to nothing, so library files need no include guards and may include what they use. Including a
+    file that is still being expanded is a cycle and raises :class:`ShaderError` naming it
+    (``a.glsl -> b.glsl -> a.glsl``); so does a chain deeper than :data:`MAX_INCLUDE_DEPTH`.
+    Only the top-level file may hold ``#version``; when it has none, ``#version 430 core`` is used.
+
+``#define``
+    ``defines`` given to a program are written as ``#define NAME VALUE`` lines right after
+    ``#version`` (bools as 1/0, floats with a decimal point, 3-tuples as ``vec3(...)``, strings verbatim).
+
+Error messages
+    Every file gets a GLSL source-string number and is preceded by a ``#line`` directive, so the
+    driver's messages (Mesa ``0:12(5): error: ...``, NVIDIA ``0(12) : error ...``) are mapped back to
+    ``/real/path/file.glsl:12:5: error: ...`` in the :class:`ShaderError` the library raises.
+    Mesa (22.x) reports source string 0 for most semantic errors whatever the ``#line`` said (only
+    syntax errors carry the right number), so the line numbers carry the file too: file ``k`` is
+    numbered from ``k * LINE_STRIDE + 1`` (``#line 100001 1``), and a reported line is decoded as
+    ``divmod(line, LINE_STRIDE)`` -> (file, line), whatever source number came with it.
+
+Cache and reload
+    Programs are cached by (stage files, defines). :meth:`ShaderLibrary.invalidate` marks the programs
+    that use changed files stale; the next request recompiles them, and when that fails (a typo during
+    hot reload) the error is logged and the previous program keeps being served. A program that has
+    never compiled raises instead. Passes ask the library for their program every frame (a dict look-up),
+    so a reload reaches them without any callback.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import moderngl
+
+from engine import resources
+
+log = logging.getLogger(__name__)
+
+#: Longest chain of nested includes accepted (the top-level file is depth 0).
+MAX_INCLUDE_DEPTH = 32
+#: Line-number offset between files in the expanded source (see "Error messages" above); a file
+#: may have at most LINE_STRIDE - 1 lines.
+LINE_STRIDE = 100_000
+#: The version directive used when a top-level file has none.
+DEFAULT_VERSION = "#version 430 core"
+
+DefineValue = bool | int | float | str | tuple[float, float, float]
+Defines = Mapping[str, DefineValue]
+
+_INCLUDE = re.compile(r'^\s*#\s*include\s+(?:"([^"]+)"|<([^>]+)>)\s*(?://.*)?$')
+_VERSION = re.compile(r"^\s*#\s*version\b")
+_IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+# moderngl prefixes each stage's log with e.g. "compute_shader\n==============\n".
+_STAGE_HEADER = re.compile(r"^(vertex|fragment|geometry|tess_control|tess_evaluation|compute)_shader\n=+$", re.M)
+_MESA_LOCATION = re.compile(r"^(\d+):(\d+)\((\d+)\)", re.M)  # 0:12(5): error: ...
+_NVIDIA_LOCATION = re.compile(r"^(\d+)\((\d+)\)", re.M)  # 0(12) : error C0000: ...
+_GENERIC_LOCATION = re.compile(r"^(ERROR|WARNING): (\d+):(\d+):", re.M)  # ERROR: 0:12: ...
+
+
+def default_root() -> Path:
+    """The shipped shaders folder (``shaders/`` of the checkout, ``engine._shaders`` when installed)."""
+    try:
+        return resources.shaders_dir()
+    except ModuleNotFoundError:  # a checkout that is not pip-installed: engine._shaders is only a mapping
+        return Path(__file__).resolve().parents[2] / "shaders"
+
+
+class ShaderError(Exception):
+    """A shader failed to load or compile. The message names the real file and line.
+
+    file: the file of the first error, when known. line: its 1-based line number, when known.
+    """
+
+    def __init__(self, message: str, file: Path | None = None, line: int | None = None) -> None:
+        super().__init__(message)
+        self.file = file
+        self.line = line
+
+
+@dataclass(frozen=True, slots=True)
+class ShaderSource:
+    """One stage's expanded source.
+
+    text: GLSL ready for the driver. files: real path of each GLSL source-string number (0 is the
+    top-level file) that the ``#line`` directives in `text` use; file k's lines are numbered from
+    k * LINE_STRIDE + 1.
+    """
+
+    name: str
+    text: str
+    files: tuple[Path, ...]
+
+    def remap(self, message: str) -> tuple[str, Path | None, int | None]:
+        """`message` with source-string:line locations replaced by real paths, and the first location."""
+        first: list[tuple[Path, int]] = []
+
+        def where(string: str, line: str) -> str:
+            index, number = divmod(int(line), LINE_STRIDE)  # the line says which file; see above
+            if index >= len(self.files):
+                return f"{string}:{line}"
+            if not first:
+                first.append((self.files[index], number))
+            return f"{self.files[index]}:{number}"
+
+        message = _MESA_LOCATION.sub(lambda m: f"{where(m[1], m[2])}:{m[3]}", message)
+        message = _NVIDIA_LOCATION.sub(lambda m: where(m[1], m[2]), message)
+        message = _GENERIC_LOCATION.sub(lambda m: f"{m[1]}: {where(m[2], m[3])}:", message)
+        file, line = first[0] if first else (None, None)
+        return message, file, line
+
+
+def format_define(value: DefineValue) -> str:
+    """GLSL spelling of a define's value."""
+    if isinstance(value, bool):
+        return "1" if value else "0"
+    if isinstance(value, int):
+        return str(value)
+    if isinstance(value, float):
+        text = repr(value)
+        return text if any(c in text for c in ".eEn") else text + ".0"
+    if isinstance(value, tuple):
+        return "vec3(" + ", ".join(format_define(float(c)) for c in value) + ")"
+    return str(value)
+
+
+def _define_key(defines: Defines | None) -> tuple[tuple[str, str], ...]:
+    if not defines:
+        return ()
+    for name in defines:
+        if not _IDENTIFIER.match(name):
+            raise ShaderError(f"invalid #define name {name!r}")
+    return tuple(sorted((name, format_define(value)) for name, value in defines.items()))
+
+
+def _chain(stack: Iterable[Path], root: Path) -> str:
+    return " -> ".join(_display(p, root) for p in stack)
+
+
+def _display(path: Path, root: Path) -> str:
+    try:
+        return str(path.relative_to(root))
+    except ValueError:
+        return str(path)
+
+
+class _Expander:
+    """Expands the includes of one stage (include-once set, source-string numbering)."""
+
+    def __init__(self, library: ShaderLibrary, name: str) -> None:
+        self.library = library
+        self.name = name
+        self.files: list[Path] = []
+        self.stack: list[Path] = []
+        self.done: set[Path] = set()
+
+    def expand_top(self, path: Path, defines: tuple[tuple[str, str], ...]) -> str:
+        lines = self.library.read(path).splitlines()
+        self.files.append(path)
+        self.stack.append(path)
+        out: list[str] = []
+        version_at = next((i for i, line in enumerate(lines) if _VERSION.match(line)), None)
+        if version_at is None:
+            out.append(DEFAULT_VERSION)
+            body_start = 0
+        else:
+            for i in range(version_at):  # only comments and blank lines may precede #version
+                if lines[i].strip() and not lines[i].lstrip().startswith("//"):
+                    raise ShaderError(f"{path}:{version_at + 1}: #version must come first", path, version_at + 1)
+            out.append(lines[version_at].strip())
+            body_start = version_at + 1
+        out.extend(f"#define {name} {value}" for name, value in defines)
+        out.append(f"#line {body_start + 1} 0")
+        self._body(path, 0, lines, body_start, out)
+        self.stack.pop()
+        self.done.add(path)
+        return "\n".join(out) + "\n"
+
+    def _body(self, path: Path, file_id: int, lines: list[str], start: int, out: list[str]) -> None:
+        if len(lines) >= LINE_STRIDE:
+            raise ShaderError(f"{path}: more than {LINE_STRIDE - 1} lines", path)
+        base = file_id * LINE_STRIDE
+        for number, line in enumerate(lines[start:], start=start + 1):
+            match = _INCLUDE.match(line)
+            if match is None:
+                if file_id != 0 and _VERSION.match(line):
+                    raise ShaderError(
+                        f"{path}:{number}: #version belongs in the top-level file only "
+                        f"(included as {_chain(self.stack, self.library.root)})",
+                        path,
+                        number,
+                    )
+                out.append(line)
+                continue
+            target = self.library.resolve(match[1] or match[2], path, (path, number))
+            if target in self.stack:
+                cycle = [*self.stack[self.stack.index(target) :], target]
+                raise ShaderError(f"{path}:{number}: include cycle: {_chain(cycle, self.library.root)}", path, number)
+            if target in self.done:
+                out.append(f"// {line.strip()} (already included)")
+                continue
+            if len(self.stack) > MAX_INCLUDE_DEPTH:
+                raise ShaderError(
+                    f"{path}:{number}: includes nested deeper than {MAX_INCLUDE_DEPTH}: "
+                    f"{_chain([*self.stack, target], self.library.root)}",
+                    path,
+                    number,
+                )
+            self._include(target, out)
+            out.append(f"#line {base + number + 1} {file_id}")
+
+    def _include(self, path: Path, out: list[str]) -> None:
+        file_id = len(self.files)
+        self.files.append(path)
+        self.stack.append(path)
+        out.append(f"#line {file_id * LINE_STRIDE + 1} {file_id}")
+        self._body(path, file_id, self.library.read(path).splitlines(), 0, out)
+        self.stack.pop()
+        self.done.add(path)
+
+
+@dataclass(slots=True)
+class _Entry:
+    """A cached program and what it was built from."""
+
+    program: moderngl.Program | moderngl.ComputeShader
+    files: frozenset[Path]
+    stale: bool = False
+    errors: list[str] = field(default_factory=list)
+
+
+ProgramKey = tuple[str, tuple[str, ...], tuple[tuple[str, str], ...]]
+
+
+class ShaderLibrary:
+    """GLSL sources under `root` (default: the shipped shaders folder), compiled on `ctx` and cached.
+
+    `ctx` may be None for a library that only expands sources (:meth:`source`), e.g. in CPU tests.
+    """
+
+    def __init__(self, ctx: moderngl.Context | None, root: Path | str | None = None) -> None:
+        self.ctx = ctx
+        self.root = Path(root).resolve() if root is not None else default_root().resolve()
+        self._cache: dict[ProgramKey, _Entry] = {}
+
+    # -- sources ------------------------------------------------------------------------------
+
+    def read(self, path: Path) -> str:
+        """The text of a resolved shader file."""
+        try:
+            return path.read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ShaderError(f"cannot read shader {path}: {exc.strerror}", path) from exc
+
+    def resolve(self, name: str, including: Path | None = None, at: tuple[Path, int] | None = None) -> Path:
+        """The file `name` names: next to `including` first, then under the root.
+
+        `at` (file, line) is where the name was written, for the error message.
+        """
+        candidates = []
+        if including is not None:
+            candidates.append(including.parent / name)
+        candidates.append(self.root / name)
+        for candidate in candidates:
+            if candidate.is_file():
+                return candidate.resolve()
+        where = f"{at[0]}:{at[1]}: " if at else ""
+        tried = ", ".join(str(c) for c in candidates)
+        raise ShaderError(f"{where}shader file {name!r} not found (tried {tried})", *(at or (None, None)))
+
+    def source(self, name: str, defines: Defines | None = None) -> ShaderSource:
+        """The expanded source of top-level file `name` (relative to the root) with `defines`."""
+        return self._source(name, _define_key(defines))
+
+    def _source(self, name: str, defines: tuple[tuple[str, str], ...]) -> ShaderSource:
+        expander = _Expander(self, name)
+        text = expander.expand_top(self.resolve(name), defines)
+        return ShaderSource(name, text, tuple(expander.files))
+
+    # -- programs -----------------------------------------------------------------------------
+
+    def program(self, vertex: str, fragment: str, defines: Defines | None = None) -> moderngl.Program:
+        """The raster program of stage files `vertex` and `fragment`, compiled with `defines`."""
+        built = self._get(("raster", (vertex, fragment), _define_key(defines)))
+        assert isinstance(built, moderngl.Program)
+        return built
+
+    def compute(self, name: str, defines: Defines | None = None) -> moderngl.ComputeShader:
+        """The compute shader of stage file `name`, compiled with `defines`."""
+        built = self._get(("compute", (name,), _define_key(defines)))
+        assert isinstance(built, moderngl.ComputeShader)
+        return built
+
+    def _get(self, key: ProgramKey) -> moderngl.Program | moderngl.ComputeShader:
+        entry = self._cache.get(key)
+        if entry is not None and not entry.stale:
+            return entry.program
+        try:
+            fresh = self._build(key)
+        except ShaderError as exc:
+            if entry is None:
+                raise
+            log.error("shader reload failed, keeping the previous program: %s", exc)
+            entry.stale = False
+            entry.errors.append(str(exc))
+            return entry.program
+        if entry is not None:
+            entry.program.release()
+        self._cache[key] = fresh
+        return fresh.program
+
+    def _build(self, key: ProgramKey) -> _Entry:
+        if self.ctx is None:
+            raise ShaderError("this ShaderLibrary has no GL context: it can only expand sources")
+        kind, names, defines = key
+        sources = [self._source(name, defines) for name in names]
+        by_stage = dict(zip(("vertex", "fragment") if kind == "raster" else ("compute",), sources, strict=True))
+        try:
+            program: Any
+            if kind == "raster":
+                program = self.ctx.program(vertex_shader=sources[0].text, fragment_shader=sources[1].text)
+            else:
+                program = self.ctx.compute_shader(sources[0].text)
+        except moderngl.Error as exc:
+            raise self._compile_error(str(exc), by_stage) from None
+        return _Entry(program, frozenset(f for s in sources for f in s.files))
+
+    def _compile_error(self, message: str, by_stage: dict[str, ShaderSource]) -> ShaderError:
+        """A ShaderError from moderngl's log, each stage's locations mapped to real files."""
+        parts = _STAGE_HEADER.split(message)
+        # split() gives [preamble, stage, text, stage, text, ...]
+        out = [parts[0].strip()]
+        file: Path | None = None
+        line: int | None = None
+        for stage, text in zip(parts[1::2], parts[2::2], strict=True):
+            source = by_stage.get(stage)
+            if source is None:
+                out.append(f"{stage} shader:\n{text.strip()}")
+                continue
+            mapped, f, ln = source.remap(text.strip())
+            if file is None:
+                file, line = f, ln
+            out.append(f"{stage} shader {source.name}:\n{mapped}")
+        if len(parts) == 1:  # a link error has no stage header; use any stage's numbering
+            first = next(iter(by_stage.values()))
+            out[0], file, line = first.remap(out[0])
+        return ShaderError("\n".join(p for p in out if p), file, line)
+
+    # -- reload and lifetime ------------------------------------------------------------------
+
+    def invalidate(self, changed: Iterable[Path | str]) -> int:
+        """Mark programs built from any of the `changed` files stale; returns how many were marked."""
+        paths = {Path(p).resolve() for p in changed}
+        marked = 0
+        for entry in self._cache.values():
+            if entry.files & paths:
+                entry.stale = True
+                marked += 1
+        return marked
+
+    def files(self) -> frozenset[Path]:
+        """Every file some cached program was built from (what a hot-reload watcher should watch)."""
+        return frozenset(f for entry in self._cache.values() for f in entry.files)
+
+    def release(self) -> None:
+        """Release every cached program."""
+        for entry in self._cache.values():
+            entry.program.release()
+        self._cache.clear()

@@ -1,0 +1,138 @@
+"""RenderSystem: extracts a FrameData from the World and hands it to the Renderer.
+
+Runs last in the frame, after TransformSystem has written the world matrices (it reads
+``world.transforms.world_matrix(row)`` as current). The extraction is the only place the renderer's
+view of the World is decided (Bevy's extract step):
+
+* camera: ``world.active_camera``, else the first entity with a Camera; with none, nothing is drawn
+  and the frame is the ambient sky of default Lighting settings;
+* view = inverse of the camera's world matrix with its scale taken out (a centimetre scene's camera
+  carries a 0.01 scale), so view space is in metres; projection from Camera with the output's
+  aspect, the vertical field of view widened where needed so the camera's whole film aperture fits
+  the output (USD's CameraUtilFit conform policy; Camera.aspect None: no widening);
+* lights: every DirectionalLight, shining along its world -Z (so toward-light is its world +Z);
+* draws: every visible MeshRenderer with a mesh in ``world.meshes`` (a missing key is skipped, with
+  one warning per key), material ``world.materials[key]`` or the default material;
+* settings: the camera's Lighting and Tonemap components, defaults when absent.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+
+from engine.components.effects import Lighting, Tonemap
+from engine.components.render import DEFAULT_MATERIAL, Camera, DirectionalLight, Material, MeshRenderer
+from engine.components.transform import Transform
+from engine.render.frame import Draw, FrameData, LightData, perspective
+from engine.render.renderer import Renderer
+from engine.world import World
+
+log = logging.getLogger(__name__)
+
+
+class RenderSystem:
+    """Draws `world` with `renderer` once per process() call."""
+
+    def __init__(self, renderer: Renderer) -> None:
+        self.renderer = renderer
+        self._warned_meshes: set[str] = set()
+        #: The FrameData of the last process() call (for tools and tests).
+        self.last_frame: FrameData | None = None
+
+    def process(self, world: World, dt: float) -> None:
+        """Extract this frame from `world` and render it (`dt`, seconds, is unused)."""
+        frame = self.extract(world)
+        self.last_frame = frame
+        self.renderer.render(frame)
+
+    def extract(self, world: World) -> FrameData:
+        """The FrameData for `world` as it stands."""
+        camera_entity = self._camera(world)
+        if camera_entity is None:
+            return FrameData(mesh_keys=frozenset(world.meshes))
+        camera = world.component(camera_entity, Camera)
+        cam_world = rigid(world.transforms.world_matrix(world.component(camera_entity, Transform).row))
+        width, height = self.renderer.size
+        aspect = width / height
+        return FrameData(
+            view=np.linalg.inv(cam_world),
+            projection=perspective(fit_vertical_fov(camera, aspect), aspect, camera.near, camera.far),
+            camera_position=cam_world[:3, 3].copy(),
+            near=camera.near,
+            far=camera.far,
+            lighting=world.try_component(camera_entity, Lighting) or Lighting(),
+            tonemap=world.try_component(camera_entity, Tonemap) or Tonemap(),
+            lights=self._lights(world),
+            draws=self._draws(world),
+            mesh_keys=frozenset(world.meshes),
+        )
+
+    @staticmethod
+    def _camera(world: World) -> int | None:
+        active = world.active_camera
+        if active is not None and active in world and world.has_component(active, Camera):
+            return active
+        if active is not None:
+            log.warning("world.active_camera %s is not a camera entity; using the first camera", active)
+        cameras = [e for e, (_c, _t) in world.get_components(Camera, Transform)]
+        return min(cameras) if cameras else None
+
+    @staticmethod
+    def _lights(world: World) -> list[LightData]:
+        out = []
+        for _entity, (light, transform) in world.get_components(DirectionalLight, Transform):
+            z = world.transforms.world_matrix(transform.row)[:3, 2]
+            length = float(np.linalg.norm(z))
+            if length == 0.0 or not np.isfinite(length):
+                continue
+            radiance = np.asarray(light.color, dtype=float) * float(light.illuminance)
+            out.append(LightData(direction=z / length, radiance=radiance))
+        return out
+
+    def _draws(self, world: World) -> list[Draw]:
+        default = world.materials.get(DEFAULT_MATERIAL) or Material()
+        out = []
+        for _entity, (renderer, transform) in world.get_components(MeshRenderer, Transform):
+            if not renderer.visible:
+                continue
+            mesh = world.meshes.get(renderer.mesh)
+            if mesh is None:
+                if renderer.mesh not in self._warned_meshes:
+                    log.warning("no mesh %r in world %s: entities using it are not drawn", renderer.mesh, world.name)
+                    self._warned_meshes.add(renderer.mesh)
+                continue
+            out.append(
+                Draw(
+                    mesh_key=renderer.mesh,
+                    mesh=mesh,
+                    world=world.transforms.world_matrix(transform.row),
+                    material=world.materials.get(renderer.material, default),
+                )
+            )
+        return out
+
+
+def rigid(m: np.ndarray) -> np.ndarray:
+    """(4, 4) `m` with the scale (and any shear) taken out of its 3x3 part: an orthonormal rotation
+    (Gram-Schmidt from the -Z viewing axis, then +Y up) and the same translation."""
+    out = np.eye(4)
+    forward = m[:3, 2] / np.linalg.norm(m[:3, 2])
+    up = m[:3, 1] - forward * float(forward @ m[:3, 1])
+    up /= np.linalg.norm(up)
+    out[:3, 0] = np.cross(up, forward)
+    out[:3, 1] = up
+    out[:3, 2] = forward
+    out[:3, 3] = m[:3, 3]
+    return out
+
+
+def fit_vertical_fov(camera: Camera, output_aspect: float) -> float:
+    """Vertical field of view (radians) that shows the camera's whole film aperture in an output of
+    `output_aspect` (width / height): the film's own when the output is at least as wide as it,
+    wider when the output is narrower (so the horizontal aperture still fits)."""
+    if camera.aspect is None or output_aspect >= camera.aspect:
+        return camera.vertical_fov
+    return 2.0 * math.atan(math.tan(camera.vertical_fov / 2.0) * camera.aspect / output_aspect)

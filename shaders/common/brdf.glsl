@@ -1,0 +1,114 @@
+// Microfacet BRDF terms of the metallic/roughness model (Cook-Torrance specular + Lambert diffuse).
+//
+// Conventions: all vectors are unit length, in one space; NoX = dot(N, X) clamped as each caller
+// documents. `a` is the GGX width alpha = perceptual_roughness^2 (Burley 2012, "Physically-Based
+// Shading at Disney"; the remapping Karis 2013 adopts in "Real Shading in Unreal Engine 4").
+
+#include "math.glsl"
+
+// Smallest perceptual roughness used for shading: below it a point light's highlight becomes
+// sub-pixel and D overflows half-float targets. 0.045 is Filament's desktop MIN_PERCEPTUAL_ROUGHNESS
+// (filament shaders/src/common_material.fs), i.e. alpha >= 0.002025.
+#define MIN_PERCEPTUAL_ROUGHNESS 0.045
+
+// Reflectance at normal incidence of common dielectrics: IOR 1.5 gives ((1.5 - 1) / (1.5 + 1))^2 = 0.04
+// (Fresnel equations at normal incidence; Karis 2013 and Filament use the same default).
+#define DIELECTRIC_F0 0.04
+
+// GGX / Trowbridge-Reitz normal distribution function.
+// Trowbridge & Reitz 1975, "Average irregularity representation of a rough surface for ray
+// reflection"; Walter et al. 2007, "Microfacet Models for Refraction through Rough Surfaces", eq. 33:
+//   D(h) = a^2 / (pi * ((n.h)^2 (a^2 - 1) + 1)^2)
+// written as in Filament's D_GGX (factored to save a multiply).
+float D_GGX(float NoH, float a) {
+    float a2 = a * a;
+    float f = (NoH * a2 - NoH) * NoH + 1.0;
+    return a2 / (PI * f * f);
+}
+
+// Height-correlated Smith masking-shadowing, folded with the 1 / (4 NoV NoL) of the microfacet BRDF:
+//   V = G2(v, l) / (4 NoV NoL) = 0.5 / (NoL sqrt(NoV^2 (1 - a^2) + a^2) + NoV sqrt(NoL^2 (1 - a^2) + a^2))
+// Heitz 2014, "Understanding the Masking-Shadowing Function in Microfacet-Based BRDFs", JCGT 3(2)
+// (the height-correlated G2 with the GGX Lambda); this form is Filament's V_SmithGGXCorrelated
+// ("Physically Based Rendering in Filament", section 4.4.2). Needs NoV > 0 and NoL > 0.
+float V_SmithGGXCorrelated(float NoV, float NoL, float a) {
+    float a2 = a * a;
+    float ggx_v = NoL * sqrt(NoV * NoV * (1.0 - a2) + a2);
+    float ggx_l = NoV * sqrt(NoL * NoL * (1.0 - a2) + a2);
+    return 0.5 / (ggx_v + ggx_l);
+}
+
+// Fresnel reflectance, Schlick's approximation:
+//   F = f0 + (1 - f0) (1 - v.h)^5
+// Schlick 1994, "An Inexpensive BRDF Model for Physically-based Rendering", Computer Graphics Forum 13(3).
+vec3 F_Schlick(vec3 f0, float VoH) {
+    float f = pow(1.0 - VoH, 5.0);
+    return f0 + (vec3(1.0) - f0) * f;
+}
+
+// Lambertian diffuse lobe, 1 / pi (Lambert 1760, "Photometria"): a surface of albedo 1 reflects
+// all the irradiance E it receives as radiance E / pi in every direction.
+float Fd_Lambert() {
+    return 1.0 / PI;
+}
+
+// Directional albedo of the specular lobe integrated against a uniform environment, i.e. the
+// split-sum DFG term f0 * A + B, by an analytic fit in place of a lookup table.
+// Karis 2014, "Physically Based Shading on Mobile" (EnvBRDFApprox), after Lazarov 2013, "Getting
+// More Physical in Call of Duty: Black Ops II". The constants are Karis's fit.
+vec3 env_brdf_approx(vec3 f0, float perceptual_roughness, float NoV) {
+    const vec4 c0 = vec4(-1.0, -0.0275, -0.572, 0.022);
+    const vec4 c1 = vec4(1.0, 0.0425, 1.04, -0.04);
+    vec4 r = perceptual_roughness * c0 + c1;
+    float a004 = min(r.x * r.x, exp2(-9.28 * NoV)) * r.x + r.y;
+    vec2 ab = vec2(-1.04, 1.04) * a004 + r.zw;
+    return f0 * ab.x + ab.y;
+}
+
+// A G-buffer surface ready for shading (linear values).
+struct Surface {
+    vec3 diffuse_color;        // albedo * (1 - metallic)
+    vec3 f0;                   // specular reflectance at normal incidence
+    float perceptual_roughness;// clamped to [MIN_PERCEPTUAL_ROUGHNESS, 1]
+    float a;                   // GGX alpha = perceptual_roughness^2
+};
+
+Surface make_surface(vec3 albedo, float perceptual_roughness, float metallic) {
+    Surface s;
+    s.diffuse_color = albedo * (1.0 - metallic);
+    s.f0 = mix(vec3(DIELECTRIC_F0), albedo, metallic);
+    s.perceptual_roughness = clamp(perceptual_roughness, MIN_PERCEPTUAL_ROUGHNESS, 1.0);
+    s.a = s.perceptual_roughness * s.perceptual_roughness;
+    return s;
+}
+
+// Radiance reflected towards V from a directional light of radiance `radiance` arriving along -L:
+//   Lo = (diffuse_color (1 - F) / pi + D V F) * radiance * NoL
+// The (1 - F) weight keeps the sum of the lobes below 1 (the energy the specular lobe reflects is
+// not diffused again), as in Karis 2013. Exactly 0 when the light is below the surface (NoL <= 0).
+vec3 shade_directional(Surface s, vec3 N, vec3 V, vec3 L, vec3 radiance) {
+    float NoL = dot(N, L);
+    if (NoL <= 0.0) {
+        return vec3(0.0);
+    }
+    // Normals interpolated across a silhouette can face slightly away from the eye; clamp as
+    // Neubelt and Pettineo 2013, "Crafting a Next-gen Material Pipeline for The Order: 1886" (and Filament).
+    float NoV = max(dot(N, V), 1e-4);
+    vec3 h = V + L;
+    float hh = dot(h, h);
+    vec3 H = hh > 1e-12 ? h * inversesqrt(hh) : N;   // V == -L: no half vector, any H gives D*V*F ~ 0
+    float NoH = clamp(dot(N, H), 0.0, 1.0);
+    float VoH = clamp(dot(V, H), 0.0, 1.0);
+    vec3 F = F_Schlick(s.f0, VoH);
+    vec3 specular = D_GGX(NoH, s.a) * V_SmithGGXCorrelated(NoV, NoL, s.a) * F;
+    vec3 diffuse = s.diffuse_color * (vec3(1.0) - F) * Fd_Lambert();
+    return (diffuse + specular) * radiance * NoL;
+}
+
+// Radiance reflected towards V from a uniform sky of radiance `sky` (ambient light until IBL lands):
+// diffuse: the irradiance of a uniform sky is pi * sky, so Lambert reflects diffuse_color * sky;
+// specular: sky * env_brdf_approx (the environment's specular integral for a constant environment).
+vec3 shade_uniform_sky(Surface s, vec3 N, vec3 V, vec3 sky) {
+    float NoV = clamp(dot(N, V), 1e-4, 1.0);
+    return sky * (s.diffuse_color + env_brdf_approx(s.f0, s.perceptual_roughness, NoV));
+}

@@ -1,0 +1,62 @@
+"""Golden images: tiny scenes rendered on llvmpipe, compared with tests/goldens/*.png.
+
+Regenerate with ``python tools/make_goldens.py`` after an intended change, and look at the images.
+
+Tolerance, per scene, on 8-bit sRGB values:
+
+* mean absolute error over all pixels and channels <= 0.5/255. The goldens were made on llvmpipe,
+  where reruns are bit-identical (error 0); the margin is for another Mesa/LLVM version, whose
+  pow/exp2/inversesqrt may differ in the last bits, i.e. one code value on some pixels after
+  rounding. It is tighter than 1/255 on purpose: dropping the (1 - F) weight of the diffuse lobe
+  (a 4% change) measures 0.96/255 on this scene and must fail;
+* at most 0.5% of pixels (61 of 128 x 96) differ by more than 8/255 in any channel — the pixels
+  along silhouettes, whose coverage can flip when a vertex lands one ulp differently, which is
+  all-or-nothing for that pixel. An object moved by one pixel fails (its whole outline changes).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import moderngl
+import numpy as np
+import pytest
+from golden_scenes import SCENES, golden_path, render_scene
+from PIL import Image
+
+MEAN_TOLERANCE = 0.5  # code values (of 255)
+OUTLIER_LEVEL = 8  # code values
+OUTLIER_FRACTION = 0.005
+
+
+@pytest.mark.parametrize("name", sorted(SCENES))
+def test_golden(gl_ctx: moderngl.Context, name: str, tmp_path: Path) -> None:
+    path = golden_path(name)
+    assert path.exists(), f"no golden {path}: run `python tools/make_goldens.py {name}`"
+    expected = np.asarray(Image.open(path).convert("RGB"), dtype=np.int16)
+    actual = render_scene(gl_ctx, name)
+    assert actual.shape == expected.shape, f"{name}: size {actual.shape} != golden {expected.shape}"
+    diff = np.abs(actual.astype(np.int16) - expected)
+    mean = float(diff.mean())
+    outliers = float((diff.max(axis=-1) > OUTLIER_LEVEL).mean())
+    if mean > MEAN_TOLERANCE or outliers > OUTLIER_FRACTION:
+        Image.fromarray(actual, "RGB").save(tmp_path / f"{name}.actual.png")
+        Image.fromarray(np.clip(diff * 16, 0, 255).astype(np.uint8), "RGB").save(tmp_path / f"{name}.diff.png")
+    assert mean <= MEAN_TOLERANCE, f"{name}: mean error {mean:.3f}/255 (actual and diff x16 in {tmp_path})"
+    assert outliers <= OUTLIER_FRACTION, (
+        f"{name}: {outliers:.2%} of pixels off by more than {OUTLIER_LEVEL}/255 (see {tmp_path})"
+    )
+
+
+def test_golden_scene_looks_like_a_lit_ball_on_a_floor(gl_ctx: moderngl.Context) -> None:
+    """Sanity of the golden itself, so a golden of a wrong picture cannot pass: sky at the top,
+    floor at the bottom, the ball in the middle brighter on the sun's side (upper left)."""
+    image = render_scene(gl_ctx, "sphere_on_plane").astype(np.float64)
+    h, w, _ = image.shape
+    sky, floor = image[2, 2], image[h - 3, w // 2]
+    assert sky[2] > sky[0], "the default sky is blue-tinted"
+    assert floor.mean() > sky.mean(), "the sunlit floor is brighter than the sky"
+    ball = image[h // 2 - 12 : h // 2 + 12, w // 2 - 12 : w // 2 + 12]
+    assert (ball[..., 0] > ball[..., 2] + 60).mean() > 0.9, "the ball is orange"
+    left, right = image[h // 2 - 6, w // 2 - 16], image[h // 2 - 6, w // 2 + 16]  # same row, either side
+    assert left.mean() > right.mean() + 40, "the ball is brighter on the sun's side (left)"

@@ -1,0 +1,326 @@
+"""The shader library: includes, #line mapping of compile errors, defines, cache and reload."""
+
+from __future__ import annotations
+
+import logging
+import re
+import struct
+from pathlib import Path
+
+import moderngl
+import pytest
+
+from engine.components.effects import Lighting, Tonemap
+from engine.render import gbuffer, lighting, tonemap
+from engine.render.shaders import LINE_STRIDE, MAX_INCLUDE_DEPTH, ShaderError, ShaderLibrary, format_define
+
+
+def write(root: Path, files: dict[str, str]) -> Path:
+    for name, text in files.items():
+        path = root / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text)
+    return root
+
+
+def body_lines(text: str) -> list[str]:
+    """The expanded source without #line directives and comments."""
+    return [ln for ln in text.splitlines() if ln and not ln.startswith("#line") and not ln.startswith("//")]
+
+
+# -- expansion (no GL) -------------------------------------------------------------------------
+
+
+def test_include_resolves_next_to_the_including_file_first_then_the_root(tmp_path: Path) -> None:
+    write(
+        tmp_path,
+        {
+            "pass/main.comp": '#version 430 core\n#include "lib.glsl"\n#include "common/shared.glsl"\nvoid main() {}\n',
+            "pass/lib.glsl": "float near_lib;\n",
+            "lib.glsl": "float root_lib;\n",
+            "common/shared.glsl": "float shared;\n",
+        },
+    )
+    src = ShaderLibrary(None, tmp_path).source("pass/main.comp")
+    lines = body_lines(src.text)
+    assert "float near_lib;" in lines
+    assert "float root_lib;" not in lines
+    assert "float shared;" in lines
+    assert src.files == (
+        (tmp_path / "pass/main.comp").resolve(),
+        (tmp_path / "pass/lib.glsl").resolve(),
+        (tmp_path / "common/shared.glsl").resolve(),
+    )
+
+
+def test_nested_includes_expand_in_order_with_line_directives(tmp_path: Path) -> None:
+    write(
+        tmp_path,
+        {
+            "main.comp": '#version 430 core\n#include "a.glsl"\nfloat after_a;\n',
+            "a.glsl": 'float a1;\n#include "sub/b.glsl"\nfloat a3;\n',
+            "sub/b.glsl": "float b1;\n",
+        },
+    )
+    src = ShaderLibrary(None, tmp_path).source("main.comp")
+    # file k is numbered from k * LINE_STRIDE + 1 (engine/render/shaders.py, "Error messages")
+    assert LINE_STRIDE == 100_000
+    assert src.text.splitlines() == [
+        "#version 430 core",
+        "#line 2 0",
+        "#line 100001 1",
+        "float a1;",
+        "#line 200001 2",
+        "float b1;",
+        "#line 100003 1",
+        "float a3;",
+        "#line 3 0",
+        "float after_a;",
+    ]
+
+
+def test_a_file_is_included_once_per_program(tmp_path: Path) -> None:
+    write(
+        tmp_path,
+        {
+            "main.comp": '#include "x.glsl"\n#include "y.glsl"\n#include "x.glsl"\n',
+            "y.glsl": '#include "x.glsl"\nfloat y;\n',
+            "x.glsl": "float x;\n",
+        },
+    )
+    src = ShaderLibrary(None, tmp_path).source("main.comp")
+    assert body_lines(src.text) == ["#version 430 core", "float x;", "float y;"]
+
+
+def test_include_cycle_is_an_error_naming_the_cycle(tmp_path: Path) -> None:
+    write(
+        tmp_path,
+        {
+            "main.comp": '#version 430 core\n#include "a.glsl"\n',
+            "a.glsl": '#include "b.glsl"\n',
+            "b.glsl": 'float b;\n#include "a.glsl"\n',
+        },
+    )
+    with pytest.raises(ShaderError, match=re.escape("include cycle: a.glsl -> b.glsl -> a.glsl")) as info:
+        ShaderLibrary(None, tmp_path).source("main.comp")
+    assert info.value.file == (tmp_path / "b.glsl").resolve()
+    assert info.value.line == 2
+
+
+def test_self_include_is_a_cycle(tmp_path: Path) -> None:
+    write(tmp_path, {"main.comp": '#include "main.comp"\n'})
+    with pytest.raises(ShaderError, match=re.escape("main.comp -> main.comp")):
+        ShaderLibrary(None, tmp_path).source("main.comp")
+
+
+def chain(root: Path, length: int) -> None:
+    """main.comp -> f1.glsl -> f2.glsl -> ... -> f{length}.glsl."""
+    files = {"main.comp": '#version 430 core\n#include "f1.glsl"\n'}
+    for i in range(1, length + 1):
+        nxt = f'#include "f{i + 1}.glsl"\n' if i < length else ""
+        files[f"f{i}.glsl"] = f"float f{i};\n{nxt}"
+    write(root, files)
+
+
+def test_include_depth_up_to_the_limit_is_accepted(tmp_path: Path) -> None:
+    chain(tmp_path, MAX_INCLUDE_DEPTH)
+    src = ShaderLibrary(None, tmp_path).source("main.comp")
+    assert f"float f{MAX_INCLUDE_DEPTH};" in src.text
+
+
+def test_include_depth_guard_names_the_chain(tmp_path: Path) -> None:
+    chain(tmp_path, MAX_INCLUDE_DEPTH + 5)
+    with pytest.raises(ShaderError, match=f"deeper than {MAX_INCLUDE_DEPTH}") as info:
+        ShaderLibrary(None, tmp_path).source("main.comp")
+    message = str(info.value)
+    assert "main.comp -> f1.glsl -> f2.glsl -> " in message
+    assert message.endswith(f"f{MAX_INCLUDE_DEPTH}.glsl -> f{MAX_INCLUDE_DEPTH + 1}.glsl")
+
+
+def test_missing_include_names_where_it_was_written(tmp_path: Path) -> None:
+    write(tmp_path, {"main.comp": '#version 430 core\n\n#include "nope.glsl"\n'})
+    with pytest.raises(ShaderError, match=r"main\.comp:3: shader file 'nope\.glsl' not found"):
+        ShaderLibrary(None, tmp_path).source("main.comp")
+
+
+def test_version_in_an_included_file_is_an_error(tmp_path: Path) -> None:
+    write(tmp_path, {"main.comp": '#include "lib.glsl"\n', "lib.glsl": "#version 430 core\n"})
+    with pytest.raises(ShaderError, match=r"lib\.glsl:1: #version belongs in the top-level file only"):
+        ShaderLibrary(None, tmp_path).source("main.comp")
+
+
+def test_defines_follow_version(tmp_path: Path) -> None:
+    write(tmp_path, {"main.comp": "// header\n#version 430 core\nvoid main() {}\n"})
+    src = ShaderLibrary(None, tmp_path).source("main.comp", {"B": 2.0, "A": True})
+    assert src.text.splitlines()[:4] == ["#version 430 core", "#define A 1", "#define B 2.0", "#line 3 0"]
+
+
+def test_format_define() -> None:
+    assert format_define(True) == "1"
+    assert format_define(3) == "3"
+    assert format_define(0.25) == "0.25"
+    assert format_define(1.0) == "1.0"
+    assert format_define(1e-7) == "1e-07"
+    assert format_define((1.0, 0.5, 0.0)) == "vec3(1.0, 0.5, 0.0)"
+    assert format_define("VIEW_LIT") == "VIEW_LIT"
+
+
+def test_bad_define_name_is_rejected(tmp_path: Path) -> None:
+    write(tmp_path, {"main.comp": "void main() {}\n"})
+    with pytest.raises(ShaderError, match="invalid #define name"):
+        ShaderLibrary(None, tmp_path).source("main.comp", {"A B": 1})
+
+
+# -- compiling (GL) ----------------------------------------------------------------------------
+
+BROKEN_LIB = """\
+// a library file with a deliberate error on line 4
+float ok_function(float x) { return x; }
+
+float broken_function(float x) { return undeclared_name * x; }
+"""
+
+
+def test_compile_error_is_remapped_to_the_included_file_and_line(gl_ctx: moderngl.Context, tmp_path: Path) -> None:
+    write(
+        tmp_path,
+        {
+            "pass/main.comp": (
+                '#version 430 core\nlayout(local_size_x = 1) in;\n#include "common/lib.glsl"\nvoid main() {}\n'
+            ),
+            "common/lib.glsl": BROKEN_LIB,
+        },
+    )
+    lib_path = (tmp_path / "common/lib.glsl").resolve()
+    with pytest.raises(ShaderError) as info:
+        ShaderLibrary(gl_ctx, tmp_path).compute("pass/main.comp")
+    message = str(info.value)
+    assert f"{lib_path}:4:" in message
+    assert "undeclared_name" in message
+    assert not re.search(r"^\d+:\d+\(\d+\)", message, re.M), message  # no raw source-string locations left
+    assert info.value.file == lib_path
+    assert info.value.line == 4
+
+
+def test_compile_error_after_an_include_maps_to_the_including_file(gl_ctx: moderngl.Context, tmp_path: Path) -> None:
+    write(
+        tmp_path,
+        {
+            "main.comp": (
+                '#version 430 core\nlayout(local_size_x = 1) in;\n#include "lib.glsl"\n\n'
+                "void main() { int x = missing; }\n"
+            ),
+            "lib.glsl": "float a;\nfloat b;\nfloat c;\n",
+        },
+    )
+    with pytest.raises(ShaderError) as info:
+        ShaderLibrary(gl_ctx, tmp_path).compute("main.comp")
+    assert info.value.file == (tmp_path / "main.comp").resolve()
+    assert info.value.line == 5
+    assert f"{(tmp_path / 'main.comp').resolve()}:5:" in str(info.value)
+
+
+def test_raster_compile_error_names_the_stage_file(gl_ctx: moderngl.Context, tmp_path: Path) -> None:
+    write(
+        tmp_path,
+        {
+            "p.vert": "#version 430 core\nvoid main() { gl_Position = vec4(0.0); }\n",
+            "p.frag": "#version 430 core\nout vec4 c;\n\nvoid main() { c = vec4(nothing); }\n",
+        },
+    )
+    with pytest.raises(ShaderError) as info:
+        ShaderLibrary(gl_ctx, tmp_path).program("p.vert", "p.frag")
+    assert info.value.file == (tmp_path / "p.frag").resolve()
+    assert info.value.line == 4
+
+
+DEFINE_PROBE = """\
+#version 430 core
+layout(local_size_x = 1) in;
+layout(std430, binding = 0) buffer Out { float values[]; };
+void main() {
+    values[0] = float(COUNT);
+    values[1] = SCALE;
+    values[2] = TINT.g;
+#if FLAG
+    values[3] = 1.0;
+#else
+    values[3] = -1.0;
+#endif
+}
+"""
+
+
+def run_probe(shader: moderngl.ComputeShader, ctx: moderngl.Context) -> tuple[float, ...]:
+    buffer = ctx.buffer(reserve=16)
+    buffer.bind_to_storage_buffer(0)
+    shader.run(1)
+    ctx.memory_barrier()
+    values = struct.unpack("4f", buffer.read())
+    buffer.release()
+    return values
+
+
+def test_defines_reach_the_shader(gl_ctx: moderngl.Context, tmp_path: Path) -> None:
+    write(tmp_path, {"probe.comp": DEFINE_PROBE})
+    shaders = ShaderLibrary(gl_ctx, tmp_path)
+    a = shaders.compute("probe.comp", {"COUNT": 7, "SCALE": 0.25, "TINT": (0.1, 0.5, 0.9), "FLAG": True})
+    assert run_probe(a, gl_ctx) == (7.0, 0.25, 0.5, 1.0)
+    b = shaders.compute("probe.comp", {"COUNT": 3, "SCALE": 2.0, "TINT": (0.0, 0.0, 0.0), "FLAG": False})
+    assert run_probe(b, gl_ctx) == (3.0, 2.0, 0.0, -1.0)
+    # Cached by (files, defines): same defines in any order give the same program.
+    assert shaders.compute("probe.comp", {"FLAG": True, "TINT": (0.1, 0.5, 0.9), "SCALE": 0.25, "COUNT": 7}) is a
+    assert b is not a
+    shaders.release()
+
+
+def test_invalidate_recompiles_and_keeps_the_old_program_on_a_bad_edit(
+    gl_ctx: moderngl.Context, tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
+    write(tmp_path, {"probe.comp": DEFINE_PROBE, "unrelated.glsl": "float u;\n"})
+    shaders = ShaderLibrary(gl_ctx, tmp_path)
+    defines = {"COUNT": 1, "SCALE": 1.0, "TINT": (0.0, 0.0, 0.0), "FLAG": True}
+    first = shaders.compute("probe.comp", defines)
+    assert shaders.invalidate([tmp_path / "unrelated.glsl"]) == 0
+    assert shaders.compute("probe.comp", defines) is first
+
+    (tmp_path / "probe.comp").write_text(DEFINE_PROBE.replace("float(COUNT)", "float(COUNT) + 10.0"))
+    assert shaders.invalidate([tmp_path / "probe.comp"]) == 1
+    second = shaders.compute("probe.comp", defines)
+    assert second is not first
+    assert run_probe(second, gl_ctx)[0] == 11.0
+
+    (tmp_path / "probe.comp").write_text(DEFINE_PROBE.replace("float(COUNT)", "float(COUNT) +* ;"))
+    shaders.invalidate([tmp_path / "probe.comp"])
+    with caplog.at_level(logging.ERROR, logger="engine.render.shaders"):
+        kept = shaders.compute("probe.comp", defines)
+    assert kept is second
+    assert "keeping the previous program" in caplog.text
+    assert f"{(tmp_path / 'probe.comp').resolve()}:5:" in caplog.text
+    shaders.release()
+
+
+# -- the shipped shaders -----------------------------------------------------------------------
+
+
+def test_shipped_shaders_compile_in_every_configuration(gl_ctx: moderngl.Context) -> None:
+    shaders = ShaderLibrary(gl_ctx)
+    shaders.program(gbuffer.VERTEX, gbuffer.FRAGMENT)
+    for view in lighting.VIEWS:
+        shaders.compute(lighting.SHADER, lighting.defines(Lighting(view=view)))
+    shaders.compute(lighting.SHADER, lighting.defines(Lighting(max_directional_lights=1)))
+    for curve in tonemap.CURVES:
+        shaders.compute(tonemap.SHADER, tonemap.defines(Tonemap(curve=curve)))
+    shaders.compute(tonemap.SHADER, tonemap.defines(Tonemap(), raw=True))
+    names = {p.name for p in shaders.files()}
+    assert {"brdf.glsl", "camera.glsl", "math.glsl", "lighting.comp", "tonemap.comp"} <= names
+    shaders.release()
+
+
+def test_settings_out_of_range_are_rejected() -> None:
+    with pytest.raises(ValueError, match="Lighting.view must be one of lit, albedo"):
+        lighting.defines(Lighting(view="lighting"))
+    with pytest.raises(ValueError, match="max_directional_lights"):
+        lighting.defines(Lighting(max_directional_lights=0))
+    with pytest.raises(ValueError, match="Tonemap.curve"):
+        tonemap.defines(Tonemap(curve="reinhard"))
