@@ -10,19 +10,24 @@ from __future__ import annotations
 import importlib.resources
 from pathlib import Path
 
+_CHECKOUT = Path(__file__).resolve().parents[1]
 
-def _package_dir(package: str) -> Path:
-    return Path(str(importlib.resources.files(package)))
+
+def _package_dir(package: str, folder: str) -> Path:
+    try:
+        return Path(str(importlib.resources.files(package)))
+    except ModuleNotFoundError:  # a checkout on sys.path but not pip-installed: no package mapping
+        return _CHECKOUT / folder
 
 
 def shaders_dir() -> Path:
     """The folder holding the GLSL sources (one folder per pass, plus common/)."""
-    return _package_dir("engine._shaders")
+    return _package_dir("engine._shaders", "shaders")
 
 
 def scenes_dir() -> Path:
     """The folder holding the built-in scenes and their assets."""
-    return _package_dir("engine._scenes")
+    return _package_dir("engine._scenes", "scenes")
 
 
 def demo_scene() -> Path:

@@ -72,10 +72,7 @@ _GENERIC_LOCATION = re.compile(r"^(ERROR|WARNING): (\d+):(\d+):", re.M)  # ERROR
 
 def default_root() -> Path:
     """The shipped shaders folder (``shaders/`` of the checkout, ``engine._shaders`` when installed)."""
-    try:
-        return resources.shaders_dir()
-    except ModuleNotFoundError:  # a checkout that is not pip-installed: engine._shaders is only a mapping
-        return Path(__file__).resolve().parents[2] / "shaders"
+    return resources.shaders_dir()
 
 
 class ShaderError(Exception):

@@ -449,7 +449,9 @@ class _Loader:
         if not light.GetIntensityAttr().HasAuthoredValue():
             self.warn(
                 f"{path}: inputs:intensity is not authored; using UsdLux's fallback "
-                f"{float(light.GetIntensityAttr().Get(t)):g} (sunlight in lux), which is very bright"
+                f"{float(light.GetIntensityAttr().Get(t)):g} (sunlight in lux), which is very bright "
+                "until physical camera exposure lands: author an intensity (e.g. 3) or render with "
+                "--set tonemap.exposure=-14"
             )
         intensity = float(light.GetIntensityAttr().Get(t))
         exposure = float(light.GetExposureAttr().Get(t))
