@@ -15,7 +15,7 @@ from typing import Any, TypeVar, overload
 
 import esper
 
-from engine.components.render import DEFAULT_MATERIAL, Material, MeshData
+from engine.components.render import DEFAULT_MATERIAL, Material, MeshData, TextureData
 from engine.components.scene import Prim
 from engine.components.transform import QuatLike, Transform, TransformStore, Vec3Like
 
@@ -39,6 +39,8 @@ class World:
         self._by_path: dict[str, int] = {}
         self.meshes: dict[str, MeshData] = {}
         self.materials: dict[str, Material] = {DEFAULT_MATERIAL: Material()}
+        #: Decoded images by resolved file path; each file is decoded once and shared.
+        self.textures: dict[str, TextureData] = {}
         #: The camera entity RenderSystem draws from, or None for none.
         self.active_camera: int | None = None
         #: Seconds of simulated time since the world started (advanced by App.step).

@@ -5,11 +5,14 @@ from engine.components.render import (
     DEFAULT_MATERIAL,
     Camera,
     DirectionalLight,
+    Environment,
     Material,
     MeshData,
     MeshRenderer,
+    TextureData,
+    TextureRef,
 )
-from engine.components.scene import Prim
+from engine.components.scene import Prim, ScriptSpec
 from engine.components.transform import Transform, TransformStore
 
 __all__ = [
@@ -17,11 +20,15 @@ __all__ = [
     "EFFECTS",
     "Camera",
     "DirectionalLight",
+    "Environment",
     "Lighting",
     "Material",
     "MeshData",
     "MeshRenderer",
     "Prim",
+    "ScriptSpec",
+    "TextureData",
+    "TextureRef",
     "Tonemap",
     "Transform",
     "TransformStore",

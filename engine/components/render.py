@@ -1,13 +1,14 @@
 """Render data: what to draw, with which material, seen by which camera, lit by which light.
 
-Plain data only. Meshes and materials are assets held by the World by key (``World.meshes``,
-``World.materials``); components name them by key, and render/ caches build GPU objects from them.
-Colours are linear RGB. Directions follow the entity's world matrix.
+Plain data only. Meshes, materials and decoded textures are assets held by the World by key
+(``World.meshes``, ``World.materials``, ``World.textures``); components name them by key, and
+render/ caches build GPU objects from them. Colours are linear RGB. Directions follow the entity's
+world matrix.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -28,6 +29,47 @@ class MeshData:
     version: int = 0
 
 
+@dataclass(slots=True, eq=False)
+class TextureData:
+    """A decoded image (an asset, keyed in ``World.textures`` by its resolved file path).
+
+    pixels: (H, W, C) with C in 1..4, row 0 at the TOP of the image (as files store it); uint8 for
+    8-bit files, float32 for HDR ones. srgb: whether the file's values are sRGB-encoded (8-bit
+    colour images usually are; the material's TextureRef.color_space decides how they are read).
+    version: bumped when the file is decoded again, so GPU caches re-upload.
+    """
+
+    pixels: np.ndarray
+    srgb: bool = True
+    version: int = 0
+
+
+@dataclass(slots=True)
+class TextureRef:
+    """One UsdUVTexture read by a material input (UsdPreviewSurface spelling in comments).
+
+    texture: key into ``World.textures`` (the resolved file path). channel: which output the input
+    reads: ``rgb``, ``r``, ``g``, ``b`` or ``a``. color_space: ``auto`` / ``raw`` / ``sRGB``
+    (sourceColorSpace; auto = sRGB for 8-bit colour inputs, raw otherwise). wrap_s / wrap_t:
+    ``repeat`` / ``mirror`` / ``clamp`` / ``black``. scale, bias: (4,) applied as value * scale +
+    bias after decoding (UsdUVTexture inputs:scale / inputs:bias). fallback: (4,) used where the
+    file is missing. uv_set: the primvar the UsdPrimvarReader names (varname), e.g. ``st``.
+    uv_transform: UsdTransform2d as (scale_u, scale_v, rotation_degrees, translate_u, translate_v),
+    applied as in UsdTransform2d: scale, then rotate, then translate.
+    """
+
+    texture: str
+    channel: str = "rgb"
+    color_space: str = "auto"
+    wrap_s: str = "repeat"
+    wrap_t: str = "repeat"
+    scale: tuple[float, float, float, float] = (1.0, 1.0, 1.0, 1.0)
+    bias: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 0.0)
+    fallback: tuple[float, float, float, float] = (0.0, 0.0, 0.0, 1.0)
+    uv_set: str = "st"
+    uv_transform: tuple[float, float, float, float, float] = (1.0, 1.0, 0.0, 0.0, 0.0)
+
+
 @dataclass(slots=True)
 class Material:
     """UsdPreviewSurface metallic/roughness values (an asset, keyed in ``World.materials``).
@@ -35,12 +77,20 @@ class Material:
     diffuse_color: linear RGB albedo, each in [0, 1]; default 0.18 grey (UsdPreviewSurface's default).
     metallic: [0, 1], default 0. roughness: perceptual roughness in [0, 1], default 0.5.
     emissive_color: linear RGB radiance added on top, default black.
+    occlusion: [0, 1] ambient occlusion baked in the material, default 1 (none).
+    opacity: [0, 1], default 1 (opaque).
+    textures: input name (``diffuseColor``, ``metallic``, ``roughness``, ``normal``, ``occlusion``,
+    ``emissiveColor``, ``opacity``) -> the texture that replaces the constant. A ``normal`` texture is a
+    tangent-space normal map (values in [0, 1] remapped by its scale/bias, typically 2 and -1).
     """
 
     diffuse_color: tuple[float, float, float] = (0.18, 0.18, 0.18)
     metallic: float = 0.0
     roughness: float = 0.5
     emissive_color: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    occlusion: float = 1.0
+    opacity: float = 1.0
+    textures: dict[str, TextureRef] = field(default_factory=dict)
 
 
 DEFAULT_MATERIAL = "__default__"
@@ -81,3 +131,18 @@ class DirectionalLight:
     color: tuple[float, float, float] = (1.0, 1.0, 1.0)
     illuminance: float = 3.0
     angle: float = 0.53
+
+
+@dataclass(slots=True)
+class Environment:
+    """The light arriving from far away in every direction (USD DomeLight): the sky of the scene.
+
+    texture: key into ``World.textures`` of a lat-long (equirectangular) HDR image, or None for a
+    uniform environment of `color`. color: linear RGB tint (radiance when untextured).
+    intensity: scale of the radiance (USD intensity * 2^exposure), default 1.
+    At most one per world is used (the first); the entity's rotation turns the sky.
+    """
+
+    texture: str | None = None
+    color: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    intensity: float = 1.0
