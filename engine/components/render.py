@@ -19,6 +19,9 @@ class MeshData:
 
     positions: (N, 3) float32 metres. normals: (N, 3) float32 unit vectors.
     uvs: (N, 2) float32 or None. indices: (M, 3) uint32 counter-clockwise triangles.
+    tangents: (N, 4) float32 (xyz unit tangent along +u, w = handedness +-1) or None (the renderer
+    derives them per pixel). groups: (first triangle, triangle count) ranges drawn with their own
+    materials (USD GeomSubsets), in the order of ``MeshRenderer.materials``; None: one group.
     version: bumped by whoever edits the arrays, so GPU caches know to re-upload.
     """
 
@@ -26,6 +29,8 @@ class MeshData:
     normals: np.ndarray
     indices: np.ndarray
     uvs: np.ndarray | None = None
+    tangents: np.ndarray | None = None
+    groups: list[tuple[int, int]] | None = None
     version: int = 0
 
 
@@ -98,10 +103,41 @@ DEFAULT_MATERIAL = "__default__"
 
 @dataclass(slots=True)
 class MeshRenderer:
-    """Draw mesh `mesh` with material `material` (keys into World.meshes / World.materials)."""
+    """Draw mesh `mesh` with material `material` (keys into World.meshes / World.materials).
+
+    materials: one material key per ``MeshData.groups`` entry (GeomSubsets), or None.
+    double_sided: draw back faces too (USD doubleSided), default False (back faces culled).
+    """
 
     mesh: str
     material: str = DEFAULT_MATERIAL
+    visible: bool = True
+    materials: list[str] | None = None
+    double_sided: bool = False
+
+
+@dataclass(slots=True, eq=False)
+class InstanceBatch:
+    """Copies of one mesh drawn in one instanced draw (a PointInstancer prototype's mesh).
+
+    matrices: (N, 4, 4) float32 instance -> instancer-entity transforms (mathematical convention,
+    column vectors). mesh, material, materials, double_sided: as in MeshRenderer.
+    version: bumped when `matrices` change, so GPU caches re-upload.
+    """
+
+    mesh: str
+    matrices: np.ndarray
+    material: str = DEFAULT_MATERIAL
+    materials: list[str] | None = None
+    double_sided: bool = False
+    version: int = 0
+
+
+@dataclass(slots=True)
+class PointInstances:
+    """The instanced draws of a PointInstancer entity, placed relative to its world matrix."""
+
+    batches: list[InstanceBatch] = field(default_factory=list)
     visible: bool = True
 
 
@@ -118,6 +154,20 @@ class Camera:
     near: float = 0.1
     far: float = 1000.0
     aspect: float | None = None
+    exposure: float = 0.0
+    """USD ``exposure``: stops, the image is scaled by 2^exposure. Default 0."""
+    exposure_iso: float = 100.0
+    """USD ``exposure:iso``: sensor sensitivity, ISO. Default 100."""
+    exposure_time: float = 1.0
+    """USD ``exposure:time``: shutter time in seconds. Default 1."""
+    exposure_f_stop: float = 1.0
+    """USD ``exposure:fStop``: the f-number used for exposure. Default 1."""
+    exposure_responsivity: float = 1.0
+    """USD ``exposure:responsivity``: sensor response scale. Default 1."""
+    f_stop: float = 0.0
+    """USD ``fStop``: lens aperture for depth of field, 0 = pinhole (no defocus). Default 0."""
+    focus_distance: float = 0.0
+    """USD ``focusDistance`` in metres. Default 0."""
 
 
 @dataclass(slots=True)
