@@ -1,0 +1,201 @@
+"""Hot reload: a watchdog observer feeding a debounced queue that the main thread drains.
+
+GL and glfw belong to the main thread, so the observer's thread only records which watched paths
+changed and when (:class:`FileWatcher`). Once per frame, before the systems run, the App asks
+:meth:`HotReload.drain` for paths that have been quiet for the debounce interval (about 50 ms): an
+editor's save — several events, or a temporary file renamed over the original — comes out as one
+change. Each change goes to the handlers registered for that path (shader library, scene reconcile,
+script modules, textures), which keep the last good state when the new file is broken.
+"""
+
+from __future__ import annotations
+
+import logging
+import threading
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from watchdog.events import FileSystemEvent, FileSystemEventHandler
+from watchdog.observers import Observer
+
+log = logging.getLogger(__name__)
+
+#: Seconds a path must stay quiet before its change is handed out.
+DEFAULT_DEBOUNCE = 0.05
+
+
+@dataclass(slots=True)
+class _Watch:
+    """Paths wanted below one watched directory: exact files, or a whole subtree (by suffix)."""
+
+    files: set[Path] = field(default_factory=set)
+    tree_suffixes: set[str] | None = None  # None: no subtree watch; empty set: every file
+
+
+class FileWatcher:
+    """Watches files and folder trees; :meth:`poll` returns the paths changed and then quiet.
+
+    Files are watched through their parent folder (watchdog observes folders), so a file that is
+    replaced by a rename, or deleted and written again, is still seen. Paths are absolute and
+    resolved.
+    """
+
+    def __init__(self, debounce: float = DEFAULT_DEBOUNCE) -> None:
+        self.debounce = debounce
+        self._observer = Observer()
+        self._observer.daemon = True
+        self._lock = threading.Lock()
+        self._pending: dict[Path, float] = {}
+        self._watches: dict[Path, _Watch] = {}
+        self._scheduled: dict[tuple[Path, bool], object] = {}
+        self._started = False
+
+    # -- what to watch ------------------------------------------------------------------------
+
+    def watch_file(self, path: str | Path) -> None:
+        """Report changes to the file `path` (it need not exist yet)."""
+        p = Path(path).resolve()
+        with self._lock:
+            self._watches.setdefault(p.parent, _Watch()).files.add(p)
+        self._schedule(p.parent, recursive=False)
+
+    def watch_tree(self, folder: str | Path, suffixes: Iterable[str] = ()) -> None:
+        """Report changes to files below `folder` whose suffix is in `suffixes` (all when empty)."""
+        p = Path(folder).resolve()
+        with self._lock:
+            watch = self._watches.setdefault(p, _Watch())
+            watch.tree_suffixes = (watch.tree_suffixes or set()) | {s.lower() for s in suffixes}
+        self._schedule(p, recursive=True)
+
+    def set_files(self, paths: Iterable[str | Path]) -> None:
+        """Watch exactly these files (plus the trees already watched): after a reload the set of
+        layers and textures a scene uses may have changed."""
+        wanted = {Path(p).resolve() for p in paths}
+        with self._lock:
+            for watch in self._watches.values():
+                watch.files &= wanted
+        for p in wanted:
+            self.watch_file(p)
+
+    def watched_files(self) -> set[Path]:
+        with self._lock:
+            return {f for w in self._watches.values() for f in w.files}
+
+    def _schedule(self, folder: Path, recursive: bool) -> None:
+        key = (folder, recursive)
+        if key in self._scheduled or not folder.is_dir():
+            if not folder.is_dir():
+                log.warning("cannot watch %s: not a folder", folder)
+            return
+        self._scheduled[key] = self._observer.schedule(_Handler(self), str(folder), recursive=recursive)
+
+    # -- running ------------------------------------------------------------------------------
+
+    def start(self) -> None:
+        if not self._started:
+            self._observer.start()
+            self._started = True
+
+    def stop(self) -> None:
+        if self._started:
+            self._observer.stop()
+            self._observer.join(timeout=2.0)
+            self._started = False
+
+    def __enter__(self) -> FileWatcher:
+        self.start()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    # -- events -------------------------------------------------------------------------------
+
+    def _wanted(self, path: Path) -> bool:
+        with self._lock:
+            watch = self._watches.get(path.parent)
+            if watch is not None and path in watch.files:
+                return True
+            for folder, w in self._watches.items():
+                if w.tree_suffixes is None or not path.is_relative_to(folder):
+                    continue
+                if not w.tree_suffixes or path.suffix.lower() in w.tree_suffixes:
+                    return True
+        return False
+
+    def _record(self, raw: str | bytes) -> None:
+        path = Path(raw if isinstance(raw, str) else raw.decode()).resolve()
+        if self._wanted(path):
+            with self._lock:
+                self._pending[path] = time.monotonic()
+
+    def poll(self, now: float | None = None) -> set[Path]:
+        """Paths that changed and have been quiet for `debounce` seconds since; each is handed out
+        once per burst of events."""
+        now = time.monotonic() if now is None else now
+        with self._lock:
+            ready = {p for p, t in self._pending.items() if now - t >= self.debounce}
+            for p in ready:
+                del self._pending[p]
+        return ready
+
+    def pending(self) -> bool:
+        """Whether changes are waiting out their debounce interval."""
+        with self._lock:
+            return bool(self._pending)
+
+
+class _Handler(FileSystemEventHandler):
+    def __init__(self, watcher: FileWatcher) -> None:
+        self.watcher = watcher
+
+    def on_any_event(self, event: FileSystemEvent) -> None:
+        if event.is_directory or event.event_type in ("opened", "closed_no_write"):
+            return
+        self.watcher._record(event.src_path)
+        dest = getattr(event, "dest_path", "")
+        if dest:  # a temporary file renamed over the watched one
+            self.watcher._record(dest)
+
+
+Handler = Callable[[set[Path]], None]
+
+
+class HotReload:
+    """Routes debounced changes to the handlers that own them; App calls :meth:`drain` each frame.
+
+    A handler is registered with a predicate choosing its paths; every handler whose predicate
+    accepts a changed path gets it, in registration order, all of a frame's paths at once. A handler
+    that raises is logged and the others still run (each handler keeps its last good state).
+    """
+
+    def __init__(self, watcher: FileWatcher | None = None) -> None:
+        self.watcher = watcher if watcher is not None else FileWatcher()
+        self._handlers: list[tuple[str, Callable[[Path], bool], Handler]] = []
+
+    def on(self, name: str, accepts: Callable[[Path], bool], handler: Handler) -> None:
+        """Send changed paths that `accepts` to `handler` (`name` is used in the log)."""
+        self._handlers.append((name, accepts, handler))
+
+    def drain(self, now: float | None = None) -> set[Path]:
+        """Hand every quiet change to its handlers; returns the paths handed out."""
+        changed = self.watcher.poll(now)
+        if not changed:
+            return changed
+        for name, accepts, handler in self._handlers:
+            mine = {p for p in changed if accepts(p)}
+            if not mine:
+                continue
+            try:
+                handler(mine)
+            except Exception:
+                log.exception("hot reload: the %s handler failed on %s", name, ", ".join(map(str, sorted(mine))))
+        return changed
+
+    def start(self) -> None:
+        self.watcher.start()
+
+    def stop(self) -> None:
+        self.watcher.stop()

@@ -1,0 +1,141 @@
+"""FileWatcher and HotReload with real files and the real watchdog observer."""
+
+from __future__ import annotations
+
+import os
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from engine.hotreload import FileWatcher, HotReload
+
+
+def wait_for(watcher: FileWatcher, timeout: float = 3.0) -> set[Path]:
+    """Poll until something comes out (or `timeout` seconds pass); then collect what follows it."""
+    deadline = time.monotonic() + timeout
+    got: set[Path] = set()
+    while time.monotonic() < deadline:
+        got |= watcher.poll()
+        if got and not watcher.pending():
+            time.sleep(watcher.debounce * 3)
+            got |= watcher.poll()
+            if not watcher.pending():
+                return got
+        time.sleep(0.01)
+    return got
+
+
+@pytest.fixture
+def watcher() -> Iterator[FileWatcher]:
+    w = FileWatcher(debounce=0.05)
+    w.start()
+    yield w
+    w.stop()
+
+
+def test_a_write_is_reported_once(tmp_path: Path, watcher: FileWatcher) -> None:
+    scene = tmp_path / "scene.usda"
+    scene.write_text("#usda 1.0\n")
+    watcher.watch_file(scene)
+    time.sleep(0.1)
+    scene.write_text("#usda 1.0\n# edited\n")
+    assert wait_for(watcher) == {scene.resolve()}
+    time.sleep(0.2)
+    assert watcher.poll() == set()  # nothing more without another write
+
+
+def test_unwatched_files_beside_it_are_ignored(tmp_path: Path, watcher: FileWatcher) -> None:
+    scene = tmp_path / "scene.usda"
+    scene.write_text("a")
+    watcher.watch_file(scene)
+    time.sleep(0.1)
+    (tmp_path / "other.usda").write_text("b")
+    (tmp_path / "notes.txt").write_text("c")
+    time.sleep(0.4)
+    assert watcher.poll() == set()
+
+
+def test_a_burst_of_saves_is_one_change(tmp_path: Path, watcher: FileWatcher) -> None:
+    scene = tmp_path / "scene.usda"
+    scene.write_text("0")
+    watcher.watch_file(scene)
+    time.sleep(0.1)
+    batches = []
+    start = time.monotonic()
+    for i in range(20):  # 20 saves in about 200 ms
+        scene.write_text(str(i))
+        time.sleep(0.01)
+        if got := watcher.poll():
+            batches.append(got)
+    assert time.monotonic() - start < 0.6
+    deadline = time.monotonic() + 2
+    while time.monotonic() < deadline and (watcher.pending() or not batches):
+        if got := watcher.poll():
+            batches.append(got)
+        time.sleep(0.01)
+    assert 1 <= len(batches) <= 2, batches
+
+
+def test_editor_save_by_rename_is_seen(tmp_path: Path, watcher: FileWatcher) -> None:
+    shader = tmp_path / "lit.glsl"
+    shader.write_text("void main() {}\n")
+    watcher.watch_file(shader)
+    time.sleep(0.1)
+    temp = tmp_path / ".lit.glsl.swp"
+    temp.write_text("void main() { /* new */ }\n")
+    os.replace(temp, shader)
+    assert shader.resolve() in wait_for(watcher)
+
+
+def test_tree_watch_filters_by_suffix(tmp_path: Path, watcher: FileWatcher) -> None:
+    (tmp_path / "common").mkdir()
+    watcher.watch_tree(tmp_path, suffixes=(".glsl", ".comp"))
+    time.sleep(0.1)
+    (tmp_path / "common" / "brdf.glsl").write_text("// x\n")
+    (tmp_path / "common" / "README.md").write_text("x\n")
+    assert wait_for(watcher) == {(tmp_path / "common" / "brdf.glsl").resolve()}
+
+
+def test_set_files_drops_what_a_scene_no_longer_uses(tmp_path: Path, watcher: FileWatcher) -> None:
+    a, b = tmp_path / "a.usda", tmp_path / "b.usda"
+    a.write_text("a")
+    b.write_text("b")
+    watcher.watch_file(a)
+    watcher.watch_file(b)
+    watcher.set_files([b])
+    assert watcher.watched_files() == {b.resolve()}
+    time.sleep(0.1)
+    a.write_text("a2")
+    b.write_text("b2")
+    assert wait_for(watcher) == {b.resolve()}
+
+
+def test_hot_reload_routes_changes_and_survives_a_failing_handler(tmp_path: Path) -> None:
+    shader, scene = tmp_path / "x.glsl", tmp_path / "x.usda"
+    shader.write_text("1")
+    scene.write_text("1")
+    reload = HotReload(FileWatcher(debounce=0.05))
+    reload.watcher.watch_file(shader)
+    reload.watcher.watch_file(scene)
+    seen: dict[str, set[Path]] = {}
+
+    def broken(paths: set[Path]) -> None:
+        raise RuntimeError("handler bug")
+
+    reload.on("broken", lambda p: True, broken)
+    reload.on("shaders", lambda p: p.suffix == ".glsl", lambda paths: seen.setdefault("shaders", set()).update(paths))
+    reload.on("scenes", lambda p: p.suffix == ".usda", lambda paths: seen.setdefault("scenes", set()).update(paths))
+    reload.start()
+    try:
+        time.sleep(0.1)
+        shader.write_text("2")
+        scene.write_text("2")
+        deadline = time.monotonic() + 3
+        while time.monotonic() < deadline and len(seen) < 2:
+            reload.drain()
+            time.sleep(0.01)
+    finally:
+        reload.stop()
+    assert seen == {"shaders": {shader.resolve()}, "scenes": {scene.resolve()}}
