@@ -1,12 +1,15 @@
 """`speculum`: the command line.
 
     speculum render [SCENE] [-o OUT] [--size WxH] [--camera PRIM] [--frames N] [--view NAME]
-                    [--set NAME.FIELD=VALUE ...]
-    speculum check SCENE
+                    [--set NAME.FIELD=VALUE ...] [--trust]
+    speculum check [SCENE] [--trust]
+    speculum scripts [SCENE] [--trust]
 
-SCENE defaults to the built-in demo scene. OUT's suffix picks the output: .png is tonemapped 8-bit
-sRGB; .exr and .npy hold the linear HDR radiance before exposure and tonemapping (row 0 at the top).
-A render runs whole frames, scripts included, so a scene looks the same in the player and here.
+SCENE defaults to the built-in demo scene (for `scripts`: none, only the available scripts are
+listed). OUT's suffix picks the output: .png is tonemapped 8-bit sRGB; .exr and .npy hold the linear
+HDR radiance before exposure and tonemapping (row 0 at the top). A render runs whole frames, scripts
+included, so a scene looks the same in the player and here. `--trust` lets the scripts in the
+scene's own `scripts/` folder run for this command (docs/scripts.md; trust is not a sandbox).
 """
 
 from __future__ import annotations
@@ -59,11 +62,20 @@ def _parser() -> argparse.ArgumentParser:
     render.add_argument("--view", metavar="NAME", help="debug view (lighting.view): lit, albedo, normal, ...")
     render.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME.FIELD=VALUE",
                         help="override a camera setting, e.g. lighting.ambient=0 (repeatable)")
+    render.add_argument("--trust", action="store_true", help=_TRUST_HELP)
 
     check = sub.add_parser("check", help="load a scene and report what the engine makes of it")
     check.add_argument("scene", nargs="?", type=Path, help="USD file (default: the built-in demo scene)")
     check.add_argument("--camera", metavar="PRIM")
+    check.add_argument("--trust", action="store_true", help=_TRUST_HELP)
+
+    scripts = sub.add_parser("scripts", help="list the scripts available and, for a scene, which prims use them")
+    scripts.add_argument("scene", nargs="?", type=Path, help="USD file (default: none, list the available scripts)")
+    scripts.add_argument("--trust", action="store_true", help=_TRUST_HELP)
     return parser
+
+
+_TRUST_HELP = "run the scripts of the scene's own scripts/ folder (not a sandbox: only for scenes you trust)"
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -73,14 +85,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         if args.command == "render":
             return _render(args)
+        if args.command == "scripts":
+            return _scripts(args)
         return _check(args)
     except CliError as error:
         print(f"speculum {args.command}: {error}", file=sys.stderr)  # noqa: T201
         return 2
 
 
-def _open_scene(scene: Path | None, camera: str | None) -> tuple[World, LoadedScene]:
+def _open_scene(
+    scene: Path | None, camera: str | None, trust: bool = False, scripts: bool = True
+) -> tuple[World, LoadedScene]:
+    """Load `scene` (default: the demo scene) into a new World and attach the scripts its prims
+    name (`scripts`), the scene folder's own ones only if `trust` or the user's config trusts it."""
     from engine.scene.load import SceneError, load_scene
+    from engine.scripts import attach_scene_scripts
     from engine.world import World
 
     path = scene if scene is not None else resources.demo_scene()
@@ -90,6 +109,8 @@ def _open_scene(scene: Path | None, camera: str | None) -> tuple[World, LoadedSc
     except SceneError as error:
         world.close()
         raise CliError(str(error)) from None
+    if scripts:
+        attach_scene_scripts(world, loaded.root_layer, trust=trust)
     return world, loaded
 
 
@@ -131,7 +152,7 @@ def _render(args: argparse.Namespace) -> int:
         raise CliError("--frames must be at least 1")
     if args.view is not None and args.view not in VIEWS:
         raise CliError(f"--view {args.view}: unknown view; valid ones: {', '.join(VIEWS)}")
-    world, loaded = _open_scene(args.scene, args.camera)
+    world, loaded = _open_scene(args.scene, args.camera, trust=args.trust)
     _camera_overrides(world, args.overrides, args.view)
     renderer = Renderer(create_context(), size=args.size)
     app = App(world, render=RenderSystem(renderer))
@@ -150,19 +171,81 @@ def _render(args: argparse.Namespace) -> int:
 
 
 def _check(args: argparse.Namespace) -> int:
-    from engine.components import Camera, DirectionalLight, MeshRenderer
+    from engine.scene.report import build_report
 
-    world, loaded = _open_scene(args.scene, args.camera)
-    lines = [
-        f"scene: {loaded.root_layer}",
-        f"entities: {len(world)}",
-        f"meshes: {len(world.get_component(MeshRenderer))} ({len(world.meshes)} distinct)",
-        f"materials: {len(world.materials) - 1}",
-        f"cameras: {len(world.get_component(Camera))}; active: {loaded.camera or 'none'}",
-        f"distant lights: {len(world.get_component(DirectionalLight))}",
-    ]
-    print("\n".join(lines))  # noqa: T201
+    # The report lists every loader problem itself: keep them off the log so each shows once.
+    scene_log = logging.getLogger("engine.scene")
+    level = scene_log.level
+    scene_log.setLevel(logging.CRITICAL)
+    try:
+        world, loaded = _open_scene(args.scene, args.camera)
+    finally:
+        scene_log.setLevel(level)
+    report = build_report(world, loaded)
+    print(report.text())  # noqa: T201
     world.close()
+    return report.exit_status
+
+
+def _scripts(args: argparse.Namespace) -> int:
+    """`speculum scripts [SCENE]`: the scripts available, then the scene's uses of them."""
+    from engine.scripts import Registry, plan_scene_scripts
+    from engine.scripts.scene import RUNS, UNTRUSTED, scene_folder
+    from engine.scripts.trust import how_to_trust
+
+    report = None
+    world = None
+    if args.scene is not None:
+        world, loaded = _open_scene(args.scene, None, scripts=False)
+        report = plan_scene_scripts(world, loaded.root_layer, trust=args.trust)
+        registry = report.registry
+    else:
+        registry = Registry()
+    lines = ["available scripts:"]
+    for info in registry:
+        where = f"{info.label} ({info.target})"
+        if not info.runs:
+            where += "; the folder is not trusted: parameters read from the source, not run"
+        lines.append(f"  {info.id}  {where}")
+        try:
+            params = info.params()
+        except Exception as error:  # a package whose import fails: say so, list the rest
+            lines.append(f"    cannot be loaded: {error}")
+            continue
+        lines.extend(f"    {p.describe()}" for p in params.values())
+    for winner, hidden in registry.shadowed:
+        lines.append(f"  ({winner.id} from {winner.label} hides the one from {hidden.label})")
+    if report is None and registry.problems:
+        lines += ["", "problems:"] + [f"  {m}" for m in registry.problems]
+    if report is not None and world is not None:
+        folder = scene_folder(loaded.root_layer)
+        trust = report.trust
+        lines += ["", f"scene: {loaded.root_layer}"]
+        if trust.trusted:
+            lines.append(f"scene folder: {folder} (trusted: {trust.reason})")
+        elif folder is not None:
+            lines.append(f"scene folder: {folder} (not trusted: its own scripts do not run; "
+                         f"{how_to_trust(folder).removeprefix('to run them, ')})")
+        if not report.uses:
+            lines.append("no prim names a script")
+        prim = None
+        for use in report.uses:
+            if use.prim != prim:
+                prim = use.prim
+                lines.append(f"  {prim}")
+            if use.status == RUNS:
+                status = "runs"
+            elif use.status == UNTRUSTED:
+                status = "does not run: the scene folder is not trusted"
+            else:
+                status = f"error: {use.reason}"
+            lines.append(f"    {use.id}  {status}")
+            lines.extend(f"      {p.describe()}" for p in use.params)
+        problems = [*report.errors, *report.warnings]
+        if problems:
+            lines += ["", "problems:"] + [f"  {m}" for m in problems]
+        world.close()
+    print("\n".join(lines))  # noqa: T201
     return 0
 
 
