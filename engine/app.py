@@ -2,6 +2,9 @@
 
 The frame, top to bottom (DESIGN.md "The frame"):
 
+0. Hot reload      - changed files that have been quiet for the debounce interval go to their
+                     handlers (shaders rebuilt, scene reconciled, scripts re-imported), when the App
+                     has a HotReload (the player does; a headless render does not).
 1. TransformSystem - world matrices of what changed since the last frame (dirty subtrees only).
 2. ScriptSystem    - on_start for scripts new this frame, then update(dt) for all, then the
                      entities scripts destroyed with Script.destroy() go.
@@ -16,12 +19,16 @@ when headless) forgets its per-frame part: keys pressed and released, mouse delt
 
 from __future__ import annotations
 
-from typing import Protocol
+import time
+from typing import TYPE_CHECKING, Protocol
 
 from engine.input import Input
 from engine.systems.script import ScriptSystem
 from engine.systems.transform import TransformSystem
 from engine.world import World
+
+if TYPE_CHECKING:
+    from engine.hotreload import HotReload
 
 
 class System(Protocol):
@@ -32,26 +39,49 @@ class App:
     """Owns a World and steps its systems. `render` is the RenderSystem, or None for headless logic.
     `input` is the keyboard and mouse state scripts read (engine/input.py)."""
 
-    def __init__(self, world: World | None = None, render: System | None = None) -> None:
+    def __init__(self, world: World | None = None, render: System | None = None,
+                 reload: HotReload | None = None) -> None:
         self.world = world if world is not None else World()
         self.input = Input()
         self.transforms = TransformSystem()
         self.scripts = ScriptSystem(self.input)
         self.render = render
+        self.reload = reload
         self.scripts.install(self.world)
+        #: Seconds each stage of the last frame took (CPU wall time), by stage name.
+        self.timings: dict[str, float] = {}
+
+    @property
+    def stages(self) -> list[tuple[str, System]]:
+        """(name, system) in the order a frame runs them (TransformSystem runs twice, see above)."""
+        order: list[tuple[str, System]] = [
+            ("transforms", self.transforms),
+            ("scripts", self.scripts),
+            ("flush", self.transforms),
+        ]
+        if self.render is not None:
+            order.append(("render", self.render))
+        return order
 
     @property
     def systems(self) -> list[System]:
-        """The systems in the order a frame runs them (TransformSystem runs twice, see above)."""
-        order: list[System] = [self.transforms, self.scripts, self.transforms]
-        if self.render is not None:
-            order.append(self.render)
-        return order
+        """The systems in the order a frame runs them."""
+        return [system for _, system in self.stages]
 
     def step(self, dt: float) -> None:
         """Run one frame of `dt` seconds."""
-        for system in self.systems:
+        clock = time.perf_counter
+        t0 = clock()
+        if self.reload is not None:
+            self.reload.drain()
+            t1 = clock()
+            self.timings["reload"] = t1 - t0
+            t0 = t1
+        for name, system in self.stages:
             system.process(self.world, dt)
+            t1 = clock()
+            self.timings[name] = t1 - t0
+            t0 = t1
         self.world.time += dt
         self.world.frame += 1
         self.input.next_frame()

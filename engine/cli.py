@@ -4,6 +4,8 @@
                     [--set NAME.FIELD=VALUE ...] [--trust]
     speculum check [SCENE] [--trust]
     speculum scripts [SCENE] [--trust]
+    speculum play [SCENE] [--size WxH] [--fullscreen] [--no-vsync] [--frames N] [--screenshot PATH]
+                  [--camera PRIM] [--view NAME] [--set NAME.FIELD=VALUE ...] [--trust] [--no-watch]
 
 SCENE defaults to the built-in demo scene (for `scripts`: none, only the available scripts are
 listed). OUT's suffix picks the output: .png is tonemapped 8-bit sRGB; .exr and .npy hold the linear
@@ -22,9 +24,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
-from engine import resources
-from engine.components.effects import EFFECTS
-from engine.settings import SettingError, apply_override, parse_override
+from engine.session import SessionError, apply_camera_overrides, open_scene
 
 if TYPE_CHECKING:
     from engine.scene.load import LoadedScene
@@ -69,6 +69,21 @@ def _parser() -> argparse.ArgumentParser:
     check.add_argument("--camera", metavar="PRIM")
     check.add_argument("--trust", action="store_true", help=_TRUST_HELP)
 
+    play = sub.add_parser("play", help="open a window on a scene: fly around it, edits reload live")
+    play.add_argument("scene", nargs="?", type=Path, help="USD file (default: the built-in demo scene)")
+    play.add_argument("--size", type=_size, default=(1280, 720), help="window WIDTHxHEIGHT, default 1280x720")
+    play.add_argument("--fullscreen", action="store_true", help="fill the primary monitor")
+    play.add_argument("--vsync", action=argparse.BooleanOptionalAction, default=True,
+                      help="wait for the display's refresh (default on)")
+    play.add_argument("--frames", type=int, help="quit after N frames (for automation)")
+    play.add_argument("--screenshot", type=Path, metavar="PATH", help="write the last frame as PNG on exit")
+    play.add_argument("--camera", metavar="PRIM", help="camera prim path (default: the scene's first camera)")
+    play.add_argument("--view", metavar="NAME", help="debug view to start in (V cycles them)")
+    play.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME.FIELD=VALUE",
+                      help="override a camera setting, e.g. lighting.ambient=0 (repeatable)")
+    play.add_argument("--trust", action="store_true", help=_TRUST_HELP)
+    play.add_argument("--no-watch", dest="watch", action="store_false", help="do not hot-reload edited files")
+
     scripts = sub.add_parser("scripts", help="list the scripts available and, for a scene, which prims use them")
     scripts.add_argument("scene", nargs="?", type=Path, help="USD file (default: none, list the available scripts)")
     scripts.add_argument("--trust", action="store_true", help=_TRUST_HELP)
@@ -87,6 +102,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _render(args)
         if args.command == "scripts":
             return _scripts(args)
+        if args.command == "play":
+            return _play(args)
         return _check(args)
     except CliError as error:
         print(f"speculum {args.command}: {error}", file=sys.stderr)  # noqa: T201
@@ -96,45 +113,37 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _open_scene(
     scene: Path | None, camera: str | None, trust: bool = False, scripts: bool = True
 ) -> tuple[World, LoadedScene]:
-    """Load `scene` (default: the demo scene) into a new World and attach the scripts its prims
-    name (`scripts`), the scene folder's own ones only if `trust` or the user's config trusts it."""
-    from engine.scene.load import SceneError, load_scene
-    from engine.scripts import attach_scene_scripts
-    from engine.world import World
-
-    path = scene if scene is not None else resources.demo_scene()
-    world = World(path.stem)
+    """engine.session.open_scene, its errors as CliError."""
     try:
-        loaded = load_scene(path, world, camera=camera)
-    except SceneError as error:
-        world.close()
+        return open_scene(scene, camera, trust=trust, scripts=scripts)
+    except SessionError as error:
         raise CliError(str(error)) from None
-    if scripts:
-        attach_scene_scripts(world, loaded.root_layer, trust=trust)
-    return world, loaded
 
 
 def _camera_overrides(world: World, overrides: list[str], view: str | None) -> None:
     try:
-        parsed = [parse_override(text) for text in overrides]
-        if view is not None:
-            parsed.append(parse_override(f"lighting.view={view}"))
-    except SettingError as error:
+        apply_camera_overrides(world, overrides, view)
+    except SessionError as error:
         raise CliError(str(error)) from None
-    if not parsed:
-        return
-    camera = world.active_camera
-    if camera is None:
-        raise CliError("--set/--view need a camera, and the scene has none")
-    components = {name: c for name, cls in EFFECTS.items() if (c := world.try_component(camera, cls)) is not None}
-    present = set(components)
+
+
+def _play(args: argparse.Namespace) -> int:
+    from engine.player import NoDisplayError, PlayOptions, play
+    from engine.render.lighting import VIEWS
+
+    if args.frames is not None and args.frames < 1:
+        raise CliError("--frames must be at least 1")
+    if args.view is not None and args.view not in VIEWS:
+        raise CliError(f"--view {args.view}: unknown view; valid ones: {', '.join(VIEWS)}")
+    options = PlayOptions(
+        scene=args.scene, size=args.size, fullscreen=args.fullscreen, vsync=args.vsync, frames=args.frames,
+        screenshot=args.screenshot, camera=args.camera, overrides=args.overrides, view=args.view,
+        trust=args.trust, watch=args.watch,
+    )
     try:
-        for name, field_name, value in parsed:
-            apply_override(components, name, field_name, value)
-    except SettingError as error:
+        return play(options)
+    except (NoDisplayError, SessionError) as error:
         raise CliError(str(error)) from None
-    for name in set(components) - present:
-        world.add_component(camera, components[name])
 
 
 def _render(args: argparse.Namespace) -> int:

@@ -16,6 +16,7 @@ import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from watchdog.events import FileSystemEvent, FileSystemEventHandler
 from watchdog.observers import Observer
@@ -160,7 +161,7 @@ class _Handler(FileSystemEventHandler):
             self.watcher._record(dest)
 
 
-Handler = Callable[[set[Path]], None]
+Handler = Callable[[set[Path]], object]  # what a handler returns is ignored
 
 
 class HotReload:
@@ -199,3 +200,75 @@ class HotReload:
 
     def stop(self) -> None:
         self.watcher.stop()
+
+
+SHADER_SUFFIXES = (".glsl", ".comp", ".vert", ".frag")
+
+
+def watch_shaders(reload: HotReload, library: Any) -> None:
+    """Rebuild the programs of `library` (a ShaderLibrary) that include a changed file under its
+    root. A compile error keeps the previous program (the library logs it, file:line)."""
+    root = Path(library.root).resolve()
+    reload.watcher.watch_tree(root, SHADER_SUFFIXES)
+
+    def rebuild(paths: set[Path]) -> None:
+        marked = library.invalidate(paths)
+        log.info("shaders changed (%s): %d program(s) to rebuild", ", ".join(p.name for p in sorted(paths)), marked)
+
+    reload.on("shaders", lambda p: p.is_relative_to(root), rebuild)
+
+
+def watch_scene(reload: HotReload, reloader: Any) -> None:
+    """Reconcile the world when a layer of the scene changes (`reloader`: a SceneReloader); the
+    layers a reload brings in (a new sublayer or reference) are watched from then on."""
+    for file in reloader.files:
+        reload.watcher.watch_file(file)
+
+    def reconcile(paths: set[Path]) -> None:
+        reloader.reload(paths)
+        for file in reloader.files:
+            reload.watcher.watch_file(file)
+
+    reload.on("scene", reloader.owns, reconcile)
+
+
+def watch_textures(reload: HotReload, world: Any) -> None:
+    """Decode a changed texture file again and replace it under its key in ``world.textures`` (the
+    renderer re-uploads a replaced TextureData); a file that no longer decodes keeps the old image."""
+    from engine.scene.textures import TextureError, decode
+
+    def files() -> set[Path]:
+        return {Path(key) for key in world.textures if "#" not in key and Path(key).is_file()}
+
+    for file in files():
+        reload.watcher.watch_file(file)
+
+    def redecode(paths: set[Path]) -> None:
+        for path in sorted(paths):
+            key = str(path)
+            old = world.textures.get(key)
+            try:
+                fresh = decode(path)
+            except (TextureError, OSError) as error:
+                log.error("texture %s no longer decodes (%s); keeping the previous image", path, error)
+                continue
+            fresh.version = (old.version + 1) if old is not None else 0
+            world.textures[key] = fresh
+            linear = world.textures.pop(f"{key}#linear", None)
+            if linear is not None:
+                log.info("%s is also a sky: reload the scene to see it there", path)
+            log.info("texture reloaded: %s", path)
+
+    reload.on("textures", lambda p: str(p) in world.textures, redecode)
+
+
+def watch_scripts(reload: HotReload, world: Any, folder: Path) -> None:
+    """Re-import a changed module of the scene's scripts folder and swap its instances
+    (engine/scripts/reload.py); a module that fails to import keeps the old ones running."""
+    from engine.scripts.reload import reload_script_modules
+
+    root = folder.resolve()
+    if not root.is_dir():
+        return
+    reload.watcher.watch_tree(root, (".py",))
+    reload.on("scripts", lambda p: p.is_relative_to(root), lambda paths: reload_script_modules(world, paths))

@@ -32,4 +32,4 @@ def scenes_dir() -> Path:
 
 def demo_scene() -> Path:
     """The scene that `speculum render` and `speculum play` open when given none."""
-    return scenes_dir() / "demo.usda"
+    return scenes_dir() / "shaderballs.usda"

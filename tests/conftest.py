@@ -16,3 +16,15 @@ def gl_ctx() -> Iterator[moderngl.Context]:
     ctx = create_context()
     yield ctx
     ctx.release()
+
+
+@pytest.fixture(scope="session", autouse=True)
+def ibl_cache(tmp_path_factory: pytest.TempPathFactory) -> Iterator[None]:
+    """Point the renderer's IBL disk cache (engine/render/ibl.py) at a folder of this session, so no
+    test reads or writes the user's cache."""
+    from engine.render.ibl import CACHE_ENV
+
+    mp = pytest.MonkeyPatch()
+    mp.setenv(CACHE_ENV, str(tmp_path_factory.mktemp("ibl-cache")))
+    yield
+    mp.undo()

@@ -21,7 +21,7 @@ from pathlib import Path
 import moderngl
 import numpy as np
 import pytest
-from golden_scenes import SCENES, golden_path, render_scene
+from golden_scenes import SCENES, golden_path, needs, render_scene
 from PIL import Image
 
 MEAN_TOLERANCE = 0.5  # code values (of 255)
@@ -31,6 +31,9 @@ OUTLIER_FRACTION = 0.005
 
 @pytest.mark.parametrize("name", sorted(SCENES))
 def test_golden(gl_ctx: moderngl.Context, name: str, tmp_path: Path) -> None:
+    needed = needs(name)
+    if needed is not None and not needed.exists():
+        pytest.skip(f"{needed} is not there (scenes/shaderballs.usda comes with tools/make_shaderballs.py)")
     path = golden_path(name)
     assert path.exists(), f"no golden {path}: run `python tools/make_goldens.py {name}`"
     expected = np.asarray(Image.open(path).convert("RGB"), dtype=np.int16)
@@ -60,3 +63,28 @@ def test_golden_scene_looks_like_a_lit_ball_on_a_floor(gl_ctx: moderngl.Context)
     assert (ball[..., 0] > ball[..., 2] + 60).mean() > 0.9, "the ball is orange"
     left, right = image[h // 2 - 6, w // 2 - 16], image[h // 2 - 6, w // 2 + 16]  # same row, either side
     assert left.mean() > right.mean() + 40, "the ball is brighter on the sun's side (left)"
+    # The sun is behind-left of the ball: its shadow falls on the floor at its right, toward the camera.
+    shadow = image[int(h * 0.7), int(w * 0.62)]
+    lit = image[int(h * 0.7), int(w * 0.15)]
+    assert lit.mean() > shadow.mean() + 40, "the ball casts a shadow on the floor"
+
+
+def test_shaderball_goldens_show_five_balls_on_a_floor_under_a_sky(gl_ctx: moderngl.Context) -> None:
+    """Sanity of the demo-scene goldens: sky at the top (bluish, the same in every row's middle),
+    five balls across the middle (not sky), and the lit view exposed sensibly (no clipping)."""
+    pytest.importorskip("pxr")
+    from golden_scenes import SHADERBALLS
+
+    if not SHADERBALLS.exists():
+        pytest.skip(f"{SHADERBALLS} is not there")
+    image = render_scene(gl_ctx, "shaderballs_all").astype(np.float64)
+    h, w, _ = image.shape
+    sky = image[: h // 6].reshape(-1, 3).mean(axis=0)
+    assert sky[2] > sky[0], "the sky is bluish"
+    row = image[int(h * 0.45)]
+    background = np.abs(row - image[int(h * 0.45), 2]).sum(axis=-1) > 30
+    runs = np.flatnonzero(np.diff(background.astype(int)) == 1)
+    assert len(runs) >= 4, f"balls across the middle row: {len(runs)} starts"
+    assert (image > 250).mean() < 0.02 and (image < 5).mean() < 0.02, "exposed without clipping"
+    normals = render_scene(gl_ctx, "shaderballs_normal")
+    assert normals[h - 4, w // 2, 1] > 200, "the floor's normal is +Y (green)"

@@ -2,7 +2,8 @@
 
 BRDF references here are written independently of the GLSL, from the papers the shaders cite
 (shaders/common/brdf.glsl): GGX D (Walter 2007), height-correlated Smith V (Heitz 2014, Filament's
-form), Schlick F, Lambert diffuse weighted by (1 - F), and Karis 2014's EnvBRDFApprox for ambient.
+form), Schlick F, Lambert diffuse weighted by (1 - F); the split-sum ambient term uses the DFG
+quadrature of tests/test_ibl.py.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ from render_helpers import add_sun, camera_world, look_at, render_world, update_
 
 from engine import geometry
 from engine.components import Camera, Lighting, Material, MeshData, MeshRenderer, Tonemap, Transform
+from engine.components.effects import IBL, Sky
 from engine.render.frame import FrameData, LightData, perspective
 from engine.render.lighting import select_lights
 from engine.render.renderer import Renderer
@@ -72,16 +74,6 @@ def ref_direct(
     f = f0 + (1 - f0) * (1 - voh) ** 5
     diffuse = albedo * (1 - metallic) * (1 - f) / math.pi
     return (diffuse + d * vis * f) * irradiance * nol
-
-
-def ref_env_brdf(f0: float, roughness: float, nov: float) -> float:
-    """Karis 2014 EnvBRDFApprox."""
-    c0 = np.array([-1.0, -0.0275, -0.572, 0.022])
-    c1 = np.array([1.0, 0.0425, 1.04, -0.04])
-    r = roughness * c0 + c1
-    a004 = min(r[0] * r[0], 2.0 ** (-9.28 * nov)) * r[0] + r[1]
-    ab = np.array([-1.04, 1.04]) * a004 + r[2:]
-    return float(f0 * ab[0] + ab[1])
 
 
 def aces(x: np.ndarray) -> np.ndarray:
@@ -211,7 +203,7 @@ def test_mirrored_mesh_is_drawn_with_outward_normals(renderer: Renderer) -> None
 
 
 def lit_sphere(light_from: tuple[float, float, float], ambient: float) -> World:
-    w = camera_world((0, 0, 4), (0, 0, 0), Lighting(ambient=ambient))
+    w = camera_world((0, 0, 4), (0, 0, 0), Lighting(ambient=ambient), IBL(), Sky())
     w.meshes["sphere"] = geometry.uv_sphere()
     w.materials["grey"] = Material(diffuse_color=(0.5, 0.5, 0.5), roughness=0.6)
     w.spawn("/ball", MeshRenderer("sphere", "grey"))
@@ -245,7 +237,7 @@ def test_surfaces_facing_away_from_the_only_light_are_black_without_ambient(rend
 
 
 def test_hdr_rows_start_at_the_top_of_the_image(renderer: Renderer) -> None:
-    w = camera_world((0, 0, 5), (0, 0, 0), Lighting(ambient=1.0))
+    w = camera_world((0, 0, 5), (0, 0, 0), Lighting(ambient=1.0), IBL())
     w.meshes["ball"] = geometry.uv_sphere(0.3)
     w.materials["red"] = Material(diffuse_color=(1, 0, 0))
     w.materials["green"] = Material(diffuse_color=(0, 1, 0))
@@ -304,7 +296,7 @@ def test_no_nan_or_inf_in_hdr(renderer: Renderer) -> None:
 
 def lambert_plane(irradiance: float, ambient: float) -> World:
     w = camera_world(
-        (0, 3, 0), (0, 0, 0), Lighting(ambient=ambient, ambient_color=(1, 1, 1)), camera=Camera(vertical_fov=0.6)
+        (0, 3, 0), (0, 0, 0), Lighting(ambient=ambient, ambient_color=(1, 1, 1)), IBL(), camera=Camera(vertical_fov=0.6)
     )
     w.meshes["plane"] = geometry.plane(20.0)
     w.materials["white"] = Material(diffuse_color=(1, 1, 1), metallic=0.0, roughness=1.0)
@@ -338,16 +330,26 @@ def test_white_lambert_plane_reflects_e_over_pi(renderer: Renderer) -> None:
     assert abs(expected.mean() - e / math.pi * 0.96) < 0.05 * e / math.pi  # about E/pi (1 - F)
 
 
-def test_uniform_sky_lights_a_white_plane_with_albedo_plus_env_brdf(renderer: Renderer) -> None:
+def test_uniform_sky_lights_a_white_plane_with_the_split_sum(renderer: Renderer) -> None:
+    """A white dielectric plane (roughness 1) under a uniform sky of radiance L, seen head-on:
+    diffuse L (1 - E) + specular L E c, with E = f0 scale + bias of the DFG integral at NoV = 1 and
+    c = 1 + f0 (1 / (scale + bias) - 1) the energy compensation; scale and bias by quadrature
+    (tests/test_ibl.py reference_dfg), at the NoV of the table's last column."""
+    from test_ibl import reference_dfg
+
     sky = 0.5
     render_world(renderer, lambert_plane(0.0, ambient=sky))
     hdr = renderer.read_hdr()
-    expected = sky * (1.0 + ref_env_brdf(0.04, 1.0, 1.0))
+    size = IBL().dfg_size
+    scale, bias = reference_dfg((size - 0.5) / size, 1.0)
+    e = 0.04 * scale + bias
+    compensation = 1 + 0.04 * (1 / (scale + bias) - 1)
+    expected = sky * ((1 - e) + e * compensation)
     np.testing.assert_allclose(hdr[31:33, 31:33], expected, rtol=2e-3)
 
 
 def test_sky_pixels_get_the_ambient_sky(renderer: Renderer) -> None:
-    w = camera_world((0, 0, 0), (0, 0, -1), Lighting(ambient=0.4, ambient_color=(0.5, 0.25, 1.0)))
+    w = camera_world((0, 0, 0), (0, 0, -1), Lighting(ambient=0.4, ambient_color=(0.5, 0.25, 1.0)), Sky())
     render_world(renderer, w)
     hdr = renderer.read_hdr()
     np.testing.assert_allclose(hdr, np.broadcast_to([0.2, 0.1, 0.4], hdr.shape), rtol=1e-3)

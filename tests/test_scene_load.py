@@ -32,6 +32,7 @@ from engine.components import (
     DEFAULT_MATERIAL,
     Camera,
     DirectionalLight,
+    Environment,
     Lighting,
     Material,
     MeshRenderer,
@@ -41,6 +42,7 @@ from engine.components import (
 )
 from engine.resources import demo_scene
 from engine.scene import SceneError, load_scene
+from engine.scene.load import DEFAULT_CAMERA
 from engine.world import World
 
 
@@ -65,6 +67,11 @@ def component(world: World, path: str, cls):
     entity = world.entity(path)
     assert entity is not None, f"no entity for {path}"
     return world.component(entity, cls)
+
+
+def scene_paths(world: World) -> set[str]:
+    """The prim paths of the world's entities (the default camera made for camera-less scenes aside)."""
+    return set(world.paths()) - {DEFAULT_CAMERA}
 
 
 def warnings_about(caplog, text: str) -> list[str]:
@@ -95,8 +102,8 @@ def test_hierarchy_parent_links_and_skipped_prims(tmp_path, world):
         "/World/Looks": "/World",
         "/Other": None,
     }
-    assert set(world.paths()) == set(expected)  # Material and Shader prims made no entities
-    assert loaded.entities == {p: world.entity(p) for p in expected}
+    assert scene_paths(world) == set(expected)  # Material and Shader prims made no entities
+    assert loaded.entities == {p: world.entity(p) for p in [*expected, DEFAULT_CAMERA]}
     order = list(loaded.entities)
     for child, parent in expected.items():
         t = component(world, child, Transform)
@@ -110,7 +117,8 @@ def test_hierarchy_parent_links_and_skipped_prims(tmp_path, world):
     assert tuple(component(world, "/Other", Transform).translation) == pytest.approx((1, 2, 3))
     assert loaded.root_layer == path.resolve()
     assert loaded.layers == [path.resolve()]
-    assert loaded.camera is None and world.active_camera is None
+    # No camera in the scene: one framing it is made and active.
+    assert loaded.camera == DEFAULT_CAMERA and world.active_camera == world.entity(DEFAULT_CAMERA)
 
 
 def test_inactive_prims_are_skipped_with_their_children(tmp_path, world):
@@ -126,7 +134,7 @@ def test_inactive_prims_are_skipped_with_their_children(tmp_path, world):
 
     load_scene(path, world)
 
-    assert set(world.paths()) == {"/World", "/World/On"}
+    assert scene_paths(world) == {"/World", "/World/On"}
     assert set(world.meshes) == {"/World/On"}
 
 
@@ -142,8 +150,10 @@ def test_instance_proxies_become_entities(tmp_path, world):
 
     load_scene(path, world)
 
-    for name in ("A", "B"):
-        assert component(world, f"/World/{name}/Geom", MeshRenderer).mesh == f"/World/{name}/Geom"
+    keys = {component(world, f"/World/{name}/Geom", MeshRenderer).mesh for name in ("A", "B")}
+    prototype = stage.GetPrimAtPath("/World/A").GetPrototype()
+    assert keys == {f"{prototype.GetPath()}/Geom"}  # both instances name the one prototype mesh
+    assert set(world.meshes) == {"/Library/Ball/Geom", f"{prototype.GetPath()}/Geom"}  # the library prim is drawn too
 
 
 # -- transforms against Gf ----------------------------------------------------------------------
@@ -400,7 +410,7 @@ def test_transform_system_agrees_with_gf(tmp_path, world):
 
     transform.TransformSystem().process(world, 0.0)
 
-    for p in world.paths():
+    for p in scene_paths(world):
         t = component(world, p, Transform)
         assert close(t.world_matrix, gf_world(stage, p, "Z", 0.01)), p
 
@@ -594,7 +604,7 @@ def test_unauthored_preview_surface_inputs_take_the_spec_defaults(tmp_path, worl
     assert world.materials["/Looks/Bare"] == Material()
 
 
-def test_textured_inputs_use_fallbacks_and_warn_once_per_material(tmp_path, world, caplog):
+def test_unreadable_texture_is_one_error_a_checker_and_the_fallback_constant(tmp_path, world, caplog):
     stage, path = new_stage(tmp_path)
     (tmp_path / "wood.png").write_bytes(b"not really a png")
     material = preview_material(stage, "/Looks/Wood", metallic=0.0)
@@ -617,10 +627,16 @@ def test_textured_inputs_use_fallbacks_and_warn_once_per_material(tmp_path, worl
 
     m = world.materials["/Looks/Wood"]
     assert m.diffuse_color == pytest.approx((0.2, 0.4, 0.6))  # the texture's fallback
-    assert m.roughness == pytest.approx(0.7)  # no fallback on the reader: the input's own value
-    found = warnings_about(caplog, "/Looks/Wood")
-    assert len(found) == 1
-    assert "inputs:diffuseColor" in found[0] and "inputs:roughness" in found[0] and "textures" in found[0]
+    assert m.roughness == pytest.approx(0.7)  # a reader without a file: the input's own value
+    wood = str((tmp_path / "wood.png").resolve())
+    assert m.textures["diffuseColor"].texture == wood and "roughness" not in m.textures
+    checker = world.textures[wood].pixels
+    assert checker.dtype == np.uint8 and tuple(checker[0, 0]) == (255, 0, 255, 255)  # magenta: not a material
+    errors = [r.getMessage() for r in caplog.records if r.levelno >= logging.ERROR]
+    assert len(errors) == 1 and "/Looks/Wood/Texture.inputs:file" in errors[0] and "wood.png" in errors[0]
+    assert loaded.errors == errors  # decoded once for both meshes: one error
+    found = warnings_about(caplog, "/Looks/Wood/Rough")
+    assert len(found) == 1 and "no file" in found[0]
     assert loaded.assets == [(tmp_path / "wood.png").resolve()]
 
 
@@ -776,7 +792,7 @@ def test_broken_sublayer_loads_the_rest_with_a_warning(tmp_path, world, caplog):
 
     loaded = load_scene(path, world)
 
-    assert world.paths() == ["/A"]
+    assert scene_paths(world) == {"/A"}
     assert any("bad.usda" in w and "composition error" in w for w in loaded.warnings)
 
 
@@ -792,7 +808,7 @@ def test_loading_again_reads_the_file_as_it_is_now(tmp_path):
 
     load_scene(path, second_world)
 
-    assert set(second_world.paths()) == {"/A", "/B"}
+    assert scene_paths(second_world) == {"/A", "/B"}
     assert first.stage.GetPrimAtPath("/B")  # the shared layer was reloaded
     first_world.close()
     second_world.close()
@@ -822,3 +838,28 @@ def test_demo_scene_loads(world):
     assert len(world.get_component(DirectionalLight)) == 1
     assert loaded.up_axis == "Y" and loaded.meters_per_unit == 1.0
     assert Path(demo_scene()).stat().st_size < 1_000_000
+
+
+def test_demo_scene_is_the_shaderballs(world):
+    load_scene(demo_scene(), world)
+
+    balls = [f"/World/Balls/{name}/Geom" for name in ("Wood", "Aluminium", "RustedIron", "Gold", "Brick")]
+    renderers = [component(world, p, MeshRenderer) for p in balls]
+    assert len({r.mesh for r in renderers}) == 1  # five instances of one shader ball mesh
+    mesh = world.meshes[renderers[0].mesh]
+    assert mesh.uvs is not None and mesh.tangents is not None and mesh.groups is not None and len(mesh.groups) == 3
+    big = triangle_areas(mesh.positions, mesh.indices) > 1e-10
+    facing = np.einsum(
+        "ij,ij->i", triangle_normals(mesh.positions, mesh.indices[big]), mesh.normals[mesh.indices[big, 0]]
+    )
+    assert (facing > 0).all()  # every face wound counter-clockwise about its authored normal
+    xs = [engine_world_matrices(world)[p][0, 3] for p in balls]
+    assert xs == sorted(xs)  # left to right in the order of the issue
+    for r in renderers:
+        material = world.materials[r.material]
+        assert set(material.textures) == {"diffuseColor", "metallic", "roughness", "normal"}
+        for ref in material.textures.values():
+            assert world.textures[ref.texture].pixels.shape[:2] >= (512, 512)
+    assert world.materials[renderers[3].material].metallic == pytest.approx(1.0)  # gold
+    ((_, sky),) = world.get_component(Environment)
+    assert sky.texture is not None and world.textures[sky.texture].pixels.dtype == np.float32

@@ -304,23 +304,56 @@ def test_invalidate_recompiles_and_keeps_the_old_program_on_a_bad_edit(
 
 
 def test_shipped_shaders_compile_in_every_configuration(gl_ctx: moderngl.Context) -> None:
+    from itertools import product
+
+    from engine.components.effects import IBL, Shadows
+    from engine.render import ibl, shadows, sky
+
     shaders = ShaderLibrary(gl_ctx)
-    shaders.program(gbuffer.VERTEX, gbuffer.FRAGMENT)
+    for has_uv, has_tangent, instanced in product((False, True), repeat=3):
+        shaders.program(gbuffer.VERTEX, gbuffer.FRAGMENT, gbuffer.defines(has_uv, has_tangent, instanced))
+    for instanced in (False, True):
+        shaders.program(shadows.VERTEX, shadows.FRAGMENT, {"INSTANCED": instanced})
     for view in lighting.VIEWS:
-        shaders.compute(lighting.SHADER, lighting.defines(Lighting(view=view)))
-    shaders.compute(lighting.SHADER, lighting.defines(Lighting(max_directional_lights=1)))
+        shaders.compute(lighting.SHADER, lighting.defines(Lighting(view=view), Shadows(), has_ibl=True, has_ao=True))
+    for cascades, has_ibl in product((None, 1, 4), (False, True)):
+        settings = Shadows(cascades=cascades) if cascades else None
+        shaders.compute(lighting.SHADER, lighting.defines(Lighting(max_directional_lights=1), settings, has_ibl))
+    for size in shadows.FILTER_SIZES:
+        shaders.compute(lighting.SHADER, lighting.defines(Lighting(), Shadows(filter_size=size)))
+    shaders.compute(lighting.SHADER, lighting.defines(Lighting(multiscatter=False, specular_occlusion=False)))
     for curve in tonemap.CURVES:
         shaders.compute(tonemap.SHADER, tonemap.defines(Tonemap(curve=curve)))
     shaders.compute(tonemap.SHADER, tonemap.defines(Tonemap(), raw=True))
+    shaders.program(sky.VERTEX, sky.FRAGMENT)
+    base = {"LOCAL_SIZE": ibl.LOCAL_SIZE}
+    for name in (ibl.EQUIRECT, ibl.SH_PROJECT, ibl.DOWNSAMPLE):
+        shaders.compute(name, base)
+    shaders.compute(ibl.PREFILTER, {**base, "LOD_BIAS": ibl.FIS_LOD_BIAS, "SAMPLES": IBL().specular_samples})
+    shaders.compute(ibl.DFG, {**base, "SAMPLES": IBL().dfg_samples})
+    for to_buffer in (False, True):
+        shaders.compute(ibl.CUBE_IO, {**base, "TO_BUFFER": to_buffer})
     names = {p.name for p in shaders.files()}
-    assert {"brdf.glsl", "camera.glsl", "math.glsl", "lighting.comp", "tonemap.comp"} <= names
+    expected = {"brdf.glsl", "camera.glsl", "math.glsl", "lighting.comp", "tonemap.comp", "lookup.glsl", "maps.glsl"}
+    assert expected <= names
     shaders.release()
 
 
 def test_settings_out_of_range_are_rejected() -> None:
-    with pytest.raises(ValueError, match="Lighting.view must be one of lit, albedo"):
+    from engine.components.effects import IBL, Shadows
+    from engine.render import ibl, shadows
+
+    with pytest.raises(ValueError, match="Lighting.view must be one of all, lit, none, direct"):
         lighting.defines(Lighting(view="lighting"))
     with pytest.raises(ValueError, match="max_directional_lights"):
         lighting.defines(Lighting(max_directional_lights=0))
     with pytest.raises(ValueError, match="Tonemap.curve"):
         tonemap.defines(Tonemap(curve="reinhard"))
+    with pytest.raises(ValueError, match="Shadows.cascades"):
+        shadows.check(Shadows(cascades=5))
+    with pytest.raises(ValueError, match="Shadows.filter_size"):
+        shadows.check(Shadows(filter_size=4))
+    with pytest.raises(ValueError, match="IBL.specular_size"):
+        ibl.check(IBL(specular_size=100))
+    with pytest.raises(ValueError, match="IBL.specular_levels"):
+        ibl.check(IBL(specular_size=16, specular_levels=6))

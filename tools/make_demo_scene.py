@@ -7,7 +7,8 @@ spheres (Mesh prims tessellated here with numpy, one prototype referenced five t
 X on a grey metallic floor, a camera looking at them from slightly above and a distant light from
 above and to the side. Materials are UsdPreviewSurface constants (linear RGB; metal colours are
 the F0 reflectances of real-time rendering references, e.g. gold (1.0, 0.766, 0.336)).
-The shaderball demo of the seed replaces this scene in a later issue.
+The default demo is now the seed's shader balls, scenes/shaderballs.usda (tools/make_shaderballs.py);
+this simpler scene stays as a small test scene.
 """
 
 from __future__ import annotations

@@ -4,6 +4,9 @@ Each class here is the one place that declares a pass's parameters (STYLE.md 6):
 in engine/render/ reads it and turns its constants into GLSL #defines. Field comments give unit,
 default and valid range; `speculum render --set NAME.FIELD=VALUE` sets them by the names in
 :data:`EFFECTS`. A camera loaded from USD gets :func:`default_effects`.
+
+Fields documented as *compile-time* reach the shaders as #defines (a change recompiles once);
+the others are per-frame uniforms that scripts may animate freely.
 """
 
 from __future__ import annotations
@@ -14,8 +17,63 @@ from typing import Any
 
 
 @dataclass(slots=True)
+class MaterialOverride:
+    """Global scale and offset of every material's roughness and metallic (the G-buffer pass).
+
+    The G-buffer stores ``clamp(value * scale + offset, 0, 1)``, so every view (and the debug views
+    of roughness and metallic) sees the overridden values: the seed's "rugosité augmentée,
+    métallicité diminuée" figures are ``--set materials.roughness_offset=0.3 --set
+    materials.metallic_scale=0.5``. Per-frame uniforms. Without this component: no override.
+    """
+
+    roughness_scale: float = 1.0
+    """Factor on perceptual roughness. Default 1, range [0, 10]."""
+    roughness_offset: float = 0.0
+    """Added to perceptual roughness after the scale. Default 0, range [-1, 1]."""
+    metallic_scale: float = 1.0
+    """Factor on metallic. Default 1, range [0, 10]."""
+    metallic_offset: float = 0.0
+    """Added to metallic after the scale. Default 0, range [-1, 1]."""
+
+
+@dataclass(slots=True)
+class Shadows:
+    """Cascaded shadow maps of the brightest DirectionalLight, filtered with PCF.
+
+    The view frustum up to ``max_distance`` (or the farthest drawn point, if nearer) is split into
+    ``cascades`` slices (Zhang et al. 2006's practical split scheme, blended by ``split_lambda``);
+    each slice gets a ``resolution``² depth map fitted to its bounding sphere and snapped to whole
+    texels so that shadows do not shimmer as the camera moves (Valient 2008), filtered with
+    percentage-closer filtering. Remove the component to render without shadows.
+    """
+
+    cascades: int = 4
+    """Number of cascades, count. Compile-time. Default 4, range [1, 4]."""
+    resolution: int = 1024
+    """Edge of each cascade's depth map in texels (the maps share one atlas of 2 x 2 tiles). Default
+    1024, range [64, 4096]."""
+    max_distance: float = 100.0
+    """Farthest distance from the camera that gets shadows, metres; shadows fade out over the last
+    10 %. Default 100, range (near, far]."""
+    split_lambda: float = 0.8
+    """Blend of logarithmic (1) and uniform (0) cascade splits (Zhang 2006's lambda). Default 0.8,
+    range [0, 1]."""
+    depth_bias: float = 0.5
+    """Receiver moved toward the light before the depth test, in texels of its cascade (so the bias
+    follows the cascade's size). Default 0.5, range [0, 10]."""
+    normal_bias: float = 0.5
+    """Receiver moved along its normal before the lookup by this many texels of its cascade beyond
+    the filter's own reach, times the sine of the light's angle to the normal (Holbert 2011, "Saying
+    Goodbye to Shadow Acne"; shaders/shadows/lookup.glsl derives the reach). Default 0.5, range
+    [0, 10]."""
+    filter_size: int = 3
+    """Percentage-closer filter edge, texels: 1 (one bilinear comparison), 3, 5 or 7 (4, 9 or 16
+    bilinear comparisons weighted into a smooth kernel, Castaño 2013). Compile-time. Default 3."""
+
+
+@dataclass(slots=True)
 class Lighting:
-    """The deferred lighting pass (GGX direct light + ambient until image-based light lands).
+    """The deferred lighting pass: direct GGX/Smith light + image-based light (split sum) + emissive.
 
     ``view`` and ``max_directional_lights`` are compile-time: they reach lighting.comp as #defines
     (a change recompiles the shader once). ``ambient`` and ``ambient_color`` are per-frame uniforms,
@@ -23,32 +81,115 @@ class Lighting:
     """
 
     ambient: float = 0.25
-    """Radiance of the uniform ambient sky, linear, relative to white. Default 0.25, range [0, 100]."""
+    """Radiance of the uniform environment used when the world has no Environment, linear, relative
+    to white. Default 0.25, range [0, 100]."""
     ambient_color: tuple[float, float, float] = (0.6, 0.7, 0.9)
-    """Linear RGB tint of the ambient sky, each in [0, 1]. Default pale blue."""
-    view: str = "lit"
-    """Debug view: lit, albedo, normal, roughness, metallic, depth. Default lit. The debug views show
-    the G-buffer values as stored (normal as n * 0.5 + 0.5, depth as the raw 0..1 depth-buffer value)
-    and skip exposure, the tone curve and the sRGB encoding."""
+    """Linear RGB tint of that uniform environment, each in [0, 1]. Default pale blue."""
+    view: str = "all"
+    """What the frame shows (engine.render.lighting.VIEWS). Shaded, then exposed and tonemapped:
+    ``all`` (alias ``lit``), and the seed's progressive contributions ``none`` (unlit albedo),
+    ``direct`` (direct light), ``direct+diffuse`` (+ diffuse image-based light); each image-based term
+    alone: ``ibl-diffuse``, ``ibl-specular``, ``irradiance`` (what a white Lambertian surface reflects
+    of the environment), ``prefiltered`` (the prefiltered radiance read for the specular term).
+    Shown as stored, without exposure, curve or sRGB encoding: the G-buffer ``albedo``, ``normal``
+    (n * 0.5 + 0.5), ``roughness``, ``metallic``, ``depth`` (raw 0..1), ``occlusion`` (material);
+    ``dfg`` (the split-sum scale and bias in red and green), ``specular-occlusion``, ``ao`` (material
+    times screen-space), ``shadow`` (1 = lit by the shadowed light) and ``cascades`` (shadow cascades
+    tinted red, green, blue, yellow). Default all."""
     max_directional_lights: int = 4
     """How many DirectionalLights are shaded (the brightest first are kept), count. Default 4,
     range [1, 64]."""
+    multiscatter: bool = True
+    """Multi-scatter energy compensation of the specular lobe, ``1 + f0 (1 / dfg.y - 1)`` (Filament,
+    after Kulla & Conty 2017), on direct and image-based light. Compile-time. Default on."""
+    specular_occlusion: bool = True
+    """Specular occlusion from ambient occlusion (Lagarde & de Rousiers 2014). Compile-time. Default
+    on."""
+
+
+@dataclass(slots=True)
+class IBL:
+    """Image-based light from the Environment (a DomeLight), split sum (Karis 2013).
+
+    The environment becomes a cube map on the GPU; from it, also on the GPU: order-2 spherical
+    harmonics of the irradiance (Ramamoorthi & Hanrahan 2001), the specular radiance prefiltered with
+    GGX importance sampling per roughness level (filtered importance sampling, Křivánek & Colbert
+    2008), and the DFG table of the height-correlated Smith GGX BRDF. The results are cached on
+    disk, keyed by a hash of the environment's pixels and of these settings. Sizes and sample counts
+    are compile-time. Remove the component to light with direct light only (the sky is still drawn).
+    """
+
+    specular_size: int = 256
+    """Face edge of the prefiltered cube map's first level (roughness 0), texels; also the sky's
+    resolution. Default 256, range [4, 2048], a power of two."""
+    specular_levels: int = 6
+    """Roughness levels of the prefiltered map (level k: perceptual roughness k / (levels - 1)).
+    Default 6, range [2, log2(specular_size) + 1]."""
+    specular_samples: int = 64
+    """GGX samples per texel of the first prefiltered level (roughness 1 / (levels - 1)); each rougher
+    level takes 4x more, up to 4096 (its texels are 4x fewer: the same work per level). Default 64,
+    range [1, 4096]."""
+    dfg_size: int = 64
+    """Edge of the DFG table, texels (rows: roughness 0..1, columns: NoV). Default 64, range [8, 512]."""
+    dfg_samples: int = 1024
+    """Samples of the visible GGX normals per texel of the DFG table. Default 1024 (every entry within
+    1 % of a quadrature), range [16, 65536]."""
+    cache: bool = True
+    """Keep the computed maps on disk, so that the next start with the same environment and
+    settings loads them. Default on."""
+    cache_dir: str = ""
+    """Folder of that cache; empty: $SPECULUM_CACHE_DIR, else the user cache folder (platformdirs
+    ``user_cache_dir("speculum")``/ibl). Default empty."""
+
+
+@dataclass(slots=True)
+class Sky:
+    """The environment drawn as the background, where nothing was drawn.
+
+    Remove the component for a black background (the environment still lights the scene).
+    """
+
+    blur: float = 0.0
+    """Perceptual roughness at which the background is read from the prefiltered environment:
+    0 = sharp, 1 = as blurred as the roughest level. Per-frame. Default 0, range [0, 1]."""
 
 
 @dataclass(slots=True)
 class Tonemap:
-    """Exposure, filmic curve and sRGB encoding of the lit HDR frame into the 8-bit output."""
+    """Exposure, filmic curve and sRGB encoding of the lit HDR frame into the 8-bit output.
+
+    The HDR frame is scaled by ``2^exposure`` times the camera's exposure (``exposure_mode``), then
+    the curve maps it to [0, 1] and the sRGB transfer function encodes it. Linear outputs (.exr,
+    .npy) are the HDR frame before all of this.
+    """
 
     exposure: float = 0.0
-    """Exposure compensation in stops (EV): the HDR frame is scaled by 2^exposure before the curve.
-    Default 0, range [-16, 16]."""
+    """Exposure compensation in stops (EV), on top of the camera's: the HDR frame is scaled by
+    2^exposure. Default 0, range [-16, 16]."""
+    exposure_mode: str = "camera"
+    """``camera``: physical exposure from the Camera's USD exposure attributes, the linear scale
+    ``responsivity * 2^camera.exposure * time * (iso / 100) / fStop²`` = ``2^(camera.exposure - EV100)``
+    (UsdGeomCamera::ComputeLinearExposureScale; 1 for USD's defaults). ``manual``: ``2^-ev100``,
+    ignoring the camera. Default camera."""
+    ev100: float = 0.0
+    """Exposure value at ISO 100 used when exposure_mode is manual, EV: the frame is scaled by
+    2^-ev100 (e.g. about 15 for a scene lit by a sun of 100000 lux; 0 = no scaling). Default 0,
+    range [-10, 24]."""
     curve: str = "aces"
     """Tone curve applied after exposure, before the sRGB encoding: ``aces`` (Narkowicz's fit of the
-    ACES filmic curve) or ``linear`` (clamp to [0, 1]). Default aces."""
+    ACES filmic curve), ``agx`` (Sobotka's AgX, Wrensch's polynomial fit) or ``linear`` (clamp to
+    [0, 1]). Compile-time. Default aces."""
 
 
 #: settings name (as used by --set and by USD's ``engine:<name>:<field>``) -> settings class
-EFFECTS: dict[str, type] = {"lighting": Lighting, "tonemap": Tonemap}
+EFFECTS: dict[str, type] = {
+    "materials": MaterialOverride,
+    "shadows": Shadows,
+    "lighting": Lighting,
+    "ibl": IBL,
+    "sky": Sky,
+    "tonemap": Tonemap,
+}
 
 
 def default_effects() -> list[Any]:

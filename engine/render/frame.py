@@ -13,8 +13,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from engine.components.effects import Lighting, Tonemap
-from engine.components.render import Material, MeshData
+from engine.components.effects import IBL, Lighting, MaterialOverride, Shadows, Sky, Tonemap
+from engine.components.render import Camera, Material, MeshData, TextureData
 
 
 def _eye() -> np.ndarray:
@@ -27,35 +27,68 @@ class LightData:
 
     direction: (3,) world-space unit vector from the surface toward the light (the light's world +Z).
     radiance: (3,) linear RGB, color * illuminance: the irradiance it gives a surface facing it.
+    angle: angular diameter in degrees (DirectionalLight.angle).
     """
 
     direction: np.ndarray
     radiance: np.ndarray
+    angle: float = 0.53
 
 
 @dataclass(slots=True)
 class Draw:
-    """One mesh instance: mesh `mesh` (cached on the GPU under `mesh_key`) at `world` with `material`.
+    """One mesh placed at `world`, or `instances` copies of it (one instanced draw).
 
-    world: (4, 4) float64 object-to-world matrix.
+    mesh_key: the mesh's key, under which the GPU copy is cached. world: (4, 4) float64
+    object-to-world matrix (for instances: the instancer entity's). material: the material of the
+    whole mesh, or of groups that have none in `materials`. materials: one material per
+    ``mesh.groups`` entry (GeomSubsets), or None to draw the mesh in one piece with `material`.
+    double_sided: back faces are drawn too, shaded with the flipped normal.
+    instances: (N, 4, 4) float32 instance-to-entity matrices, or None for one copy.
+    instance_key: cache key of the instance matrices on the GPU (unique per batch), with
+    instance_version: bumped when they change (InstanceBatch.version).
     """
 
     mesh_key: str
     mesh: MeshData
     world: np.ndarray
     material: Material
+    materials: list[Material] | None = None
+    double_sided: bool = False
+    instances: np.ndarray | None = None
+    instance_key: str = ""
+    instance_version: int = 0
+
+
+@dataclass(slots=True)
+class EnvironmentData:
+    """The environment lighting the frame (an Environment component, or the Lighting ambient).
+
+    key: the texture's key in `textures` (World.textures), or None for a uniform environment.
+    texture: the lat-long image (None when uniform). radiance: (3,) linear RGB factor on the image
+    (color * intensity), or the uniform radiance. from_world: (3, 3) rotation taking world
+    directions to the environment's own frame (the transpose of its entity's rotation).
+    """
+
+    key: str | None = None
+    texture: TextureData | None = None
+    radiance: np.ndarray = field(default_factory=lambda: np.ones(3))
+    from_world: np.ndarray = field(default_factory=lambda: np.eye(3))
 
 
 @dataclass(slots=True)
 class FrameData:
-    """One frame to draw. The defaults draw nothing: a frame of ambient sky.
+    """One frame to draw. The defaults draw nothing: a frame of the default ambient environment.
 
     view: (4, 4) world-to-view. projection: (4, 4) view-to-clip (OpenGL clip space, z in [-1, 1]).
     camera_position: (3,) world, metres. near, far: clip distances in metres.
-    lighting, tonemap: the camera's settings (defaults when the camera has none).
-    lights: directional lights. draws: what to draw, in order.
+    camera: the Camera (its exposure attributes drive the tonemap pass).
+    lighting, tonemap: the camera's settings (defaults when the camera has none); shadows, ibl, sky,
+    materials: the camera's settings, None when the camera has none (the effect is off).
+    lights: directional lights. draws: what to draw, in order. environment: what lights it from afar.
+    textures: World.textures (images materials and the environment name by key).
     mesh_keys: every key of World.meshes; the mesh cache releases GPU meshes whose key is not in it
-    (None keeps them all).
+    (None keeps them all). The texture cache does the same with the keys of `textures`.
     """
 
     view: np.ndarray = field(default_factory=_eye)
@@ -63,16 +96,30 @@ class FrameData:
     camera_position: np.ndarray = field(default_factory=lambda: np.zeros(3))
     near: float = 0.1
     far: float = 1000.0
+    camera: Camera = field(default_factory=Camera)
     lighting: Lighting = field(default_factory=Lighting)
     tonemap: Tonemap = field(default_factory=Tonemap)
+    shadows: Shadows | None = None
+    ibl: IBL | None = field(default_factory=IBL)
+    sky: Sky | None = field(default_factory=Sky)
+    materials: MaterialOverride | None = None
     lights: list[LightData] = field(default_factory=list)
     draws: list[Draw] = field(default_factory=list)
+    environment: EnvironmentData | None = None
+    textures: dict[str, TextureData] = field(default_factory=dict)
     mesh_keys: frozenset[str] | None = None
 
     @property
     def view_projection(self) -> np.ndarray:
         """(4, 4) world-to-clip, projection @ view."""
         return self.projection @ self.view
+
+    def uniform_environment(self) -> EnvironmentData:
+        """The environment to light with: `environment`, else the Lighting ambient as a uniform one."""
+        if self.environment is not None:
+            return self.environment
+        radiance = float(self.lighting.ambient) * np.asarray(self.lighting.ambient_color, dtype=float)
+        return EnvironmentData(radiance=radiance)
 
 
 def perspective(vertical_fov: float, aspect: float, near: float, far: float) -> np.ndarray:

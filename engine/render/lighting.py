@@ -5,12 +5,18 @@ For each pixel, the world position is rebuilt from depth with the inverse view-p
 
 * every DirectionalLight (up to ``Lighting.max_directional_lights``, the brightest kept):
   GGX/Smith specular + Lambert diffuse weighted by (1 - F), times radiance = color * illuminance;
-* the uniform ambient sky of radiance L = ambient * ambient_color: diffuse L * albedo * (1 - metallic)
-  and specular L * EnvBRDFApprox(f0, roughness, NoV) (Karis 2014) until image-based light lands;
+  the brightest one is shadowed by the shadow pass's cascaded maps (when the camera has Shadows);
+* image-based light (when the camera has IBL settings) from the IBL pass's maps, split sum:
+  diffuse from the irradiance SH, specular from the prefiltered cube and the DFG table;
+* multi-scatter energy compensation on both specular lobes (``Lighting.multiscatter``); the
+  ambient (image-based) terms are occluded by the material's occlusion times the screen-space
+  ambient occlusion of a pass that declares the target :data:`AMBIENT_OCCLUSION` (SSAO: none yet),
+  and the specular one by specular occlusion (``Lighting.specular_occlusion``);
 * emissive radiance from RT2.
 
-Sky pixels (depth == 1) get L. ``Lighting.view`` selects a debug view instead (see VIEWS).
-The HDR image is linear radiance before exposure, clamped to the largest half float.
+Sky pixels (depth == 1) are 0: the sky pass fills them in the views that show the sky.
+``Lighting.view`` selects what the frame shows (:data:`VIEWS`). The HDR image is linear radiance
+before exposure, clamped to the largest half float.
 """
 
 from __future__ import annotations
@@ -21,10 +27,12 @@ import math
 import moderngl
 import numpy as np
 
-from engine.components.effects import Lighting
-from engine.render import gbuffer
+from engine.components.effects import Lighting, Shadows
+from engine.render import gbuffer, shadows
 from engine.render.frame import FrameData, LightData
+from engine.render.ibl import IBLPass
 from engine.render.shaders import DefineValue, ShaderLibrary
+from engine.render.shadows import ShadowPass
 from engine.render.targets import Targets
 from engine.render.uniforms import set_uniform
 
@@ -32,10 +40,42 @@ log = logging.getLogger(__name__)
 
 HDR = "lighting.hdr"
 SHADER = "lighting/lighting.comp"
+#: The optional input this pass reads when a pass declared it: screen-space ambient occlusion,
+#: red channel in [0, 1] (any size: read with linear filtering). It multiplies the ambient terms.
+AMBIENT_OCCLUSION = "ssao.ao"
 #: Work-group edge in pixels (8 x 8 = 64 invocations, a multiple of NVIDIA's 32 and AMD's 64 lanes).
 LOCAL_SIZE = 8
-#: Lighting.view values, in the order of their VIEW_* numbers in lighting.comp.
-VIEWS = ("lit", "albedo", "normal", "roughness", "metallic", "depth")
+#: Shaded views, exposed and tonemapped. "lit" is an alias of "all".
+SHADED_VIEWS = (
+    "all",
+    "lit",
+    "none",
+    "direct",
+    "direct+diffuse",
+    "ibl-diffuse",
+    "ibl-specular",
+    "irradiance",
+    "prefiltered",
+)
+#: Views shown as stored (no exposure, curve or sRGB encoding): values in [0, 1].
+RAW_VIEWS = (
+    "albedo",
+    "normal",
+    "roughness",
+    "metallic",
+    "depth",
+    "occlusion",
+    "dfg",
+    "specular-occlusion",
+    "ao",
+    "shadow",
+    "cascades",
+)
+#: Every Lighting.view value.
+VIEWS = SHADED_VIEWS + RAW_VIEWS
+#: Views where the sky pass draws the environment behind the surfaces.
+SKY_VIEWS = frozenset({"all", "lit", "none", "direct", "direct+diffuse"})
+ALIASES = {"lit": "all"}
 #: Accepted range of Lighting.max_directional_lights.
 MAX_LIGHTS_RANGE = (1, 64)
 
@@ -43,17 +83,40 @@ MAX_LIGHTS_RANGE = (1, 64)
 _LUMA = np.array([0.2126, 0.7152, 0.0722])
 
 
-def defines(settings: Lighting) -> dict[str, DefineValue]:
+def view_define(view: str) -> str:
+    """The GLSL name of `view`: ``direct+diffuse`` -> ``VIEW_DIRECT_DIFFUSE`` (aliases resolved)."""
+    name = ALIASES.get(view, view)
+    return "VIEW_" + name.upper().replace("+", "_").replace("-", "_")
+
+
+def is_raw(view: str) -> bool:
+    """Whether `view` is shown as stored (no exposure, curve or sRGB encoding)."""
+    return view in RAW_VIEWS
+
+
+def check_view(view: str) -> None:
+    if view not in VIEWS:
+        raise ValueError(f"Lighting.view must be one of {', '.join(VIEWS)}; got {view!r}")
+
+
+def defines(
+    settings: Lighting, shadow_settings: Shadows | None = None, has_ibl: bool = True, has_ao: bool = False
+) -> dict[str, DefineValue]:
     """The #defines lighting.comp is compiled with for `settings` (ValueError on a bad value)."""
-    if settings.view not in VIEWS:
-        raise ValueError(f"Lighting.view must be one of {', '.join(VIEWS)}; got {settings.view!r}")
+    check_view(settings.view)
     lo, hi = MAX_LIGHTS_RANGE
     count = settings.max_directional_lights
     if not lo <= count <= hi:
         raise ValueError(f"Lighting.max_directional_lights must be in [{lo}, {hi}]; got {count}")
     out: dict[str, DefineValue] = {"LOCAL_SIZE": LOCAL_SIZE, "MAX_DIRECTIONAL_LIGHTS": count}
-    out.update({f"VIEW_{name.upper()}": i for i, name in enumerate(VIEWS)})
-    out["VIEW"] = f"VIEW_{settings.view.upper()}"
+    canonical = [v for v in VIEWS if v not in ALIASES]
+    out.update({view_define(name): i for i, name in enumerate(canonical)})
+    out["VIEW"] = view_define(settings.view)
+    out["HAS_IBL"] = has_ibl
+    out["HAS_AO"] = has_ao
+    out["MULTISCATTER"] = bool(settings.multiscatter)
+    out["SPECULAR_OCCLUSION"] = bool(settings.specular_occlusion)
+    out.update(shadows.defines(shadow_settings))
     return out
 
 
@@ -66,28 +129,45 @@ def select_lights(lights: list[LightData], limit: int) -> list[LightData]:
 
 
 class LightingPass:
-    """Shades the G-buffer into the HDR target."""
+    """Shades the G-buffer into the HDR target, with the maps of the IBL and shadow passes."""
 
-    def __init__(self, ctx: moderngl.Context, shaders: ShaderLibrary, targets: Targets) -> None:
+    def __init__(
+        self, ctx: moderngl.Context, shaders: ShaderLibrary, targets: Targets, ibl: IBLPass, shadow: ShadowPass
+    ) -> None:
         self.ctx = ctx
         self.shaders = shaders
         self.targets = targets
+        self.ibl = ibl
+        self.shadow = shadow
         targets.declare(HDR, 4, "f2")
         self._warned_lights = False
 
     def run(self, frame: FrameData) -> None:
         settings = frame.lighting
-        shader = self.shaders.compute(SHADER, defines(settings))
+        maps = self.shadow.maps
+        has_ao = AMBIENT_OCCLUSION in self.targets
+        has_ibl = frame.ibl is not None and self.ibl.maps is not None
+        shader = self.shaders.compute(
+            SHADER, defines(settings, maps.settings if maps is not None else None, has_ibl, has_ao)
+        )
         t = self.targets
-        for unit, (name, target) in enumerate(
-            [
-                ("u_albedo_roughness", gbuffer.ALBEDO_ROUGHNESS),
-                ("u_normal_metallic", gbuffer.NORMAL_METALLIC),
-                ("u_emissive", gbuffer.EMISSIVE),
-                ("u_depth", gbuffer.DEPTH),
-            ]
-        ):
-            t[target].use(unit)
+        units: list[tuple[str, moderngl.Texture | moderngl.TextureCube]] = [
+            ("u_albedo_roughness", t[gbuffer.ALBEDO_ROUGHNESS]),
+            ("u_normal_metallic", t[gbuffer.NORMAL_METALLIC]),
+            ("u_emissive", t[gbuffer.EMISSIVE]),
+            ("u_depth", t[gbuffer.DEPTH]),
+        ]
+        if has_ao:
+            units.append(("u_ao", t[AMBIENT_OCCLUSION]))
+        assert self.ibl.dfg is not None, "the IBL pass runs before the lighting pass"
+        units.append(("u_dfg", self.ibl.dfg))
+        if has_ibl:
+            assert self.ibl.maps is not None
+            units.append(("u_prefiltered", self.ibl.maps.prefiltered))
+        if maps is not None:
+            units.append(("u_shadow_atlas", maps.atlas))
+        for unit, (name, texture) in enumerate(units):
+            texture.use(unit)
             set_uniform(shader, name, unit)
         t[HDR].bind_to_image(0, read=False, write=True)
 
@@ -105,17 +185,50 @@ class LightingPass:
         for i, light in enumerate(lights):
             directions[i] = light.direction
             radiance[i] = light.radiance
-        sky = float(settings.ambient) * np.asarray(settings.ambient_color, dtype=float)
+        shadowed = -1
+        if maps is not None:
+            caster = frame.lights[maps.light]
+            shadowed = next((i for i, light in enumerate(lights) if light is caster), -1)
+            self._shadow_uniforms(shader, maps)
 
+        camera = np.linalg.inv(frame.view)
+        forward = -camera[:3, 2] / np.linalg.norm(camera[:3, 2])
         set_uniform(shader, "u_inverse_view_projection", np.linalg.inv(frame.view_projection))
         set_uniform(shader, "u_camera_position", tuple(float(c) for c in frame.camera_position))
-        set_uniform(shader, "u_sky_radiance", tuple(float(c) for c in sky))
+        set_uniform(shader, "u_camera_forward", tuple(float(c) for c in forward))
         set_uniform(shader, "u_light_count", len(lights))
         set_uniform(shader, "u_light_direction", directions)
         set_uniform(shader, "u_light_radiance", radiance)
+        set_uniform(shader, "u_shadow_light", shadowed)
+        set_uniform(shader, "u_dfg_size", float(self.ibl.dfg_size))
+        if has_ibl:
+            assert self.ibl.maps is not None
+            env = frame.uniform_environment()
+            set_uniform(shader, "u_prefiltered_lods", float(self.ibl.maps.levels - 1))
+            set_uniform(shader, "u_sh", self.ibl.maps.sh)
+            set_uniform(shader, "u_env_from_world", np.asarray(env.from_world, dtype=float))
+            set_uniform(shader, "u_env_radiance", tuple(float(c) for c in env.radiance))
         width, height = t.size
         shader.run(math.ceil(width / LOCAL_SIZE), math.ceil(height / LOCAL_SIZE))
         self.ctx.memory_barrier()
+
+    @staticmethod
+    def _shadow_uniforms(shader: moderngl.ComputeShader, maps: shadows.ShadowMaps) -> None:
+        count = maps.settings.cascades
+        matrices = np.tile(np.eye(4), (count, 1, 1))
+        splits = np.full(count, -1.0)  # a cascade that was not fitted (nothing drawn) holds nothing
+        texels = np.ones(count)
+        for i, c in enumerate(maps.cascades[:count]):
+            matrices[i] = c.to_tile
+            splits[i] = c.far
+            texels[i] = c.texel
+        set_uniform(shader, "u_shadow_matrix", matrices.transpose(0, 2, 1))  # (C, 4, 4): GL's column-major
+        set_uniform(shader, "u_shadow_split", splits)
+        set_uniform(shader, "u_shadow_texel", texels)
+        set_uniform(shader, "u_shadow_texels", float(maps.settings.resolution))
+        set_uniform(shader, "u_shadow_depth_bias", float(maps.settings.depth_bias))
+        set_uniform(shader, "u_shadow_normal_bias", float(maps.settings.normal_bias))
+        set_uniform(shader, "u_shadow_fade", tuple(float(f) for f in maps.fade))
 
     def release(self) -> None:
         pass

@@ -2,9 +2,19 @@
 
 The pass list below is the whole pipeline (STYLE.md 4): each pass is one module of engine/render/
 with one shader folder, declares the targets it writes when built and reads earlier passes' targets
-by name. Adding a pass is one line here.
+by name (the lighting and sky passes also read what the IBL and shadow passes keep). Adding a pass
+is one line here. In order: G-buffer (raster), shadows (raster, cascaded maps), IBL (compute, only
+when the environment or its settings change), lighting (compute), sky (raster, depth-tested
+background), tonemap (compute). After the passes, GPU meshes, instance buffers and textures whose
+source left the World are released.
 
 Readback helpers return images with row 0 at the TOP (numpy/PIL order); GL's row 0 is the bottom.
+
+Profiling: with ``Renderer.profile = True`` each pass runs inside a GL timer query and
+:attr:`Renderer.timings` holds its GPU time in milliseconds (reading a query waits for the GPU, so
+leave it off outside measurements). On llvmpipe, rasterisation is deferred until something needs
+its result, so a raster pass's work can land in the query of the compute pass that reads it:
+tools/bench_render.py also times each pass's wall time with ctx.finish() around it.
 """
 
 from __future__ import annotations
@@ -17,15 +27,19 @@ import numpy as np
 from engine.render import gbuffer, lighting, tonemap
 from engine.render.frame import FrameData
 from engine.render.gbuffer import GBufferPass
+from engine.render.ibl import IBLPass
 from engine.render.lighting import LightingPass
-from engine.render.meshes import MeshCache
+from engine.render.meshes import InstanceCache, MeshCache
 from engine.render.shaders import ShaderLibrary
+from engine.render.shadows import ShadowPass
+from engine.render.sky import SkyPass
 from engine.render.targets import Targets
+from engine.render.textures import TextureCache
 from engine.render.tonemap import TonemapPass
 
 
 class Pass(Protocol):
-    """One step of the frame: reads and writes named targets."""
+    """One step of the frame: reads and writes named targets (or resources it owns)."""
 
     def run(self, frame: FrameData) -> None: ...
 
@@ -50,11 +64,24 @@ class Renderer:
         self.shaders = shaders if shaders is not None else ShaderLibrary(ctx)
         self.targets = Targets(ctx, size)
         self.meshes = MeshCache(ctx)
-        self.passes: list[Pass] = [
-            GBufferPass(ctx, self.shaders, self.targets, self.meshes),
-            LightingPass(ctx, self.shaders, self.targets),
-            TonemapPass(ctx, self.shaders, self.targets),
+        self.instances = InstanceCache(ctx, self.meshes)
+        self.textures = TextureCache(ctx)
+        self.shadows = ShadowPass(ctx, self.shaders, self.meshes, self.instances)
+        self.ibl = IBLPass(ctx, self.shaders)
+        #: (name, pass) in the order a frame runs them.
+        self.passes: list[tuple[str, Pass]] = [
+            ("gbuffer", GBufferPass(ctx, self.shaders, self.targets, self.meshes, self.instances, self.textures)),
+            ("shadows", self.shadows),
+            ("ibl", self.ibl),
+            ("lighting", LightingPass(ctx, self.shaders, self.targets, self.ibl, self.shadows)),
+            ("sky", SkyPass(ctx, self.shaders, self.targets, self.ibl)),
+            ("tonemap", TonemapPass(ctx, self.shaders, self.targets)),
         ]
+        #: Time each pass queries with GL timer queries (see the module docstring).
+        self.profile = False
+        #: Pass name -> GPU milliseconds of the last frame (with profile on).
+        self.timings: dict[str, float] = {}
+        self._queries: dict[str, moderngl.Query] = {}
 
     @property
     def size(self) -> tuple[int, int]:
@@ -72,8 +99,21 @@ class Renderer:
 
     def render(self, frame: FrameData) -> None:
         """Draw one frame; the results stay in the targets until the next render."""
-        for step in self.passes:
-            step.run(frame)
+        for name, step in self.passes:
+            if not self.profile:
+                step.run(frame)
+                continue
+            query = self._queries.get(name)
+            if query is None:
+                query = self._queries[name] = self.ctx.query(time=True)
+            with query:
+                step.run(frame)
+            self.timings[name] = query.elapsed / 1e6
+        # Release what the World no longer holds.
+        if frame.mesh_keys is not None:
+            self.meshes.prune(frame.mesh_keys)
+        self.instances.end_frame()
+        self.textures.prune(frame.textures)
 
     # -- readback -----------------------------------------------------------------------------
 
@@ -89,12 +129,15 @@ class Renderer:
         """The G-buffer, row 0 at the top (formats in engine.render.gbuffer):
 
         rt0: (H, W, 4) uint8 albedo.rgb, roughness (value * 255). rt1: (H, W, 4) float32 normal.xyz,
-        metallic. emissive: (H, W, 3) float32 radiance. depth: (H, W) float32 window depth 0..1.
+        metallic. emissive: (H, W, 3) float32 radiance. occlusion: (H, W) float32 material ambient
+        occlusion. depth: (H, W) float32 window depth 0..1.
         """
+        rt2 = self._read(gbuffer.EMISSIVE, 4, np.float16).astype(np.float32)
         return {
             "rt0": self._read(gbuffer.ALBEDO_ROUGHNESS, 4, np.uint8).copy(),
             "rt1": self._read(gbuffer.NORMAL_METALLIC, 4, np.float16).astype(np.float32),
-            "emissive": self._read(gbuffer.EMISSIVE, 4, np.float16)[..., :3].astype(np.float32),
+            "emissive": rt2[..., :3].copy(),
+            "occlusion": rt2[..., 3].copy(),
             "depth": self._read(gbuffer.DEPTH, 1, np.float32)[..., 0].copy(),
         }
 
@@ -106,8 +149,10 @@ class Renderer:
 
     def release(self) -> None:
         """Release every GPU object this renderer made (and its shader library if it made it)."""
-        for step in self.passes:
+        for _name, step in self.passes:
             step.release()
+        self.instances.release()
+        self.textures.release()
         self.meshes.release()
         self.targets.release()
         if self._owns_shaders:

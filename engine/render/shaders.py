@@ -206,7 +206,8 @@ class _Expander:
                 cycle = [*self.stack[self.stack.index(target) :], target]
                 raise ShaderError(f"{path}:{number}: include cycle: {_chain(cycle, self.library.root)}", path, number)
             if target in self.done:
-                out.append(f"// {line.strip()} (already included)")
+                # Not the directive's text: moderngl scans sources for `#include "..."`, comments too.
+                out.append(f"// already included: {match[1] or match[2]}")
                 continue
             if len(self.stack) > MAX_INCLUDE_DEPTH:
                 raise ShaderError(

@@ -14,15 +14,19 @@ def set_uniform(program: moderngl.Program | moderngl.ComputeShader, name: str, v
     """Set uniform `name` if the program has it (drivers drop unused uniforms).
 
     Numpy (4, 4) and (3, 3) arrays are matrices in the mathematical convention (transposed for GL);
-    other numpy arrays are written as packed float32 (arrays of vec3: shape (N, 3)).
+    other numpy arrays are written packed, in the uniform's scalar type (arrays of vec3: shape
+    (N, 3)), cut to the elements the program kept (compilers shorten arrays whose tail is unused).
     """
     uniform = program.get(name, None)
     if not isinstance(uniform, moderngl.Uniform):
         return
     if isinstance(value, np.ndarray):
-        if value.shape in ((4, 4), (3, 3)):
+        if value.shape in ((4, 4), (3, 3)) and uniform.array_length == 1:
             uniform.write(gl_matrix(value))
         else:
-            uniform.write(np.ascontiguousarray(value, dtype="f4").tobytes())
+            fmt = str(getattr(uniform, "fmt", "f"))  # e.g. "1i", "3f", "16f"
+            dtype = {"i": "i4", "I": "u4", "d": "f8"}.get(fmt[-1:], "f4")
+            flat = np.ascontiguousarray(value, dtype=dtype).reshape(-1)
+            uniform.write(flat[: uniform.array_length * uniform.dimension].tobytes())
     else:
         uniform.value = value

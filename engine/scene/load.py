@@ -1,21 +1,26 @@
 """USD stage -> entities: open a scene file and populate a World from its composed prims.
 
-:func:`load_scene` opens the file with usd-core (references, payloads, variants, sublayers and
-instancing composed by USD) and walks the stage, parents before children:
+:func:`load_scene` opens the file with usd-core, as USD composes it (sublayers, references,
+payloads, which are all loaded, variant selections, inherits and specializes), and walks the
+stage, parents before children:
 
 - Every Xformable prim becomes an entity with its local transform; Scope and typeless (``def``)
   prims become entities with the identity transform, so the engine's hierarchy mirrors the stage's.
-  Inactive, abstract (``class``) and undefined (``over``) prims are skipped with their children,
-  as USD's default predicate does; instance proxies are walked like ordinary prims. Shading prims
-  (Material, NodeGraph, Shader) and GeomSubsets are skipped silently; other non-Xformable types
-  are skipped with one warning per type.
-- Mesh -> :class:`MeshRenderer` (mesh key and mesh-asset key = the prim path; see
-  engine/scene/mesh.py), material key = the bound material's prim path, else the path of the
-  ``primvars:displayColor`` attribute it was made from, else ``DEFAULT_MATERIAL``.
-- Camera -> :class:`Camera` plus the default effect settings (engine.components.effects), which
-  the prim may override: ``engine:<effect>:<field> = value``, or ``engine:<effect>:enabled = false``
-  to drop one (the same names under ``userProperties:`` are read too, as Blender exports them).
-- DistantLight -> :class:`DirectionalLight`. Other light types: one warning per type, no light.
+  Abstract (``class``) and undefined (``over``) prims are skipped with their children, as USD's
+  default predicate does; inactive prims (``active = false``) too, listed in
+  :attr:`LoadedScene.skipped`. Instance proxies (the prims inside instanceable prims) are walked
+  like ordinary prims; their meshes are shared (engine/scene/convert.py).
+- ``purpose = "guide"`` and ``"proxy"`` prims are skipped with their subtree (the purpose is
+  inherited, so their children are guides or proxies too; a child that authors ``render`` or
+  ``default`` under a skipped ancestor is skipped with it, a documented limitation); ``render`` and
+  ``default`` prims are drawn. Visibility is inherited: below an ``invisible`` prim, meshes get
+  ``MeshRenderer.visible = False`` and lights are not made.
+- What each prim becomes is :meth:`Converter.components` (engine/scene/convert.py): meshes,
+  implicit surfaces, cameras, lights, point instancers, engine data. Shading prims (Material,
+  NodeGraph, Shader) and GeomSubsets are skipped silently; other non-Xformable types are skipped
+  with one warning per type.
+- The active camera: `camera` when given, else the first camera in traversal order, else a camera
+  entity ``/__speculum_default_camera__`` framing the bounds of everything drawn (engine/scene/camera.py).
 
 Conventions:
 
@@ -31,31 +36,38 @@ Conventions:
   warning that suggests authoring it. Camera clipping distances are converted to metres.
 - Time: values are read at the stage's ``startTimeCode`` when authored, else at the earliest
   time sample (``Usd.TimeCode.EarliestTime()``, which is the default value when nothing is animated).
-- Warnings go to ``logging`` (this module's logger) and to :attr:`LoadedScene.warnings`; each names
-  the prim path (and the attribute where there is one).
+  Animation playback is a later step: :attr:`LoadedScene.time_code` says where the values came from.
+- Problems go to ``logging`` and to :attr:`LoadedScene.problems` (engine/scene/problems.py); each
+  names the prim path (and the attribute where there is one). USD's own diagnostics, which it would
+  print to stderr, are routed there too, one line per distinct message (engine/scene/usd_log.py).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import logging
-import math
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pxr import Sdf, Tf, Usd, UsdGeom, UsdLux, UsdShade
+from pxr import Sdf, Tf, Usd, UsdGeom, UsdShade
 
-from engine.components.effects import EFFECTS
-from engine.components.render import DEFAULT_MATERIAL, Camera, DirectionalLight, MeshRenderer
-from engine.scene.material import bound_material, display_color_material, read_material
-from engine.scene.mesh import read_mesh
-from engine.scene.xform import compose, decompose, from_gf, stage_correction
+from engine.components.effects import default_effects
+from engine.components.render import MeshRenderer, PointInstances
+from engine.components.scene import Prim
+from engine.scene import usd_log
+from engine.scene.camera import framing_camera
+from engine.scene.convert import Converter
+from engine.scene.lights import dome_pole_rotation, is_dome
+from engine.scene.problems import Problem, Problems
+from engine.scene.xform import compose, compose_many, decompose, decompose_many, from_gf, stage_correction
 from engine.world import World
 
 log = logging.getLogger(__name__)
+
+#: Prim path of the camera made when a scene has none.
+DEFAULT_CAMERA = "/__speculum_default_camera__"
 
 
 class SceneError(Exception):
@@ -78,13 +90,15 @@ class LoadedScene:
     root_layer: absolute path of the root layer file.
     layers: absolute paths of every layer file the stage uses (root layer stack first, then
     referenced and payload layers), for hot reload to watch.
-    assets: absolute paths of the other files met (texture files of materials), resolved.
-    camera: prim path of the active camera, or None when the scene has no camera.
+    assets: absolute paths of the other files the scene names (texture files), found or not.
+    camera: prim path of the active camera (DEFAULT_CAMERA when the scene has none and one was made).
     entities: prim path -> entity of everything spawned.
     up_axis: the stage's authored or fallback up axis, "Y" or "Z".
     meters_per_unit: the stage's scale to metres (0.01 when unauthored, as USD defines).
     time_code: the Usd.TimeCode values were read at.
-    warnings: every warning logged while loading, in order.
+    problems: every warning and error met while loading, in order (USD's own included).
+    skipped: (prim path, why) of the prims that made no entity or no drawable, in order.
+    failed_textures: the texture files drawn as a checker because they are missing or unreadable.
     """
 
     stage: Any
@@ -96,14 +110,26 @@ class LoadedScene:
     up_axis: str
     meters_per_unit: float
     time_code: Any
-    warnings: list[str] = field(default_factory=list)
+    problems: list[Problem] = field(default_factory=list)
+    skipped: list[tuple[str, str]] = field(default_factory=list)
+    failed_textures: list[Path] = field(default_factory=list)
+
+    @property
+    def warnings(self) -> list[str]:
+        """The messages of every warning, in order."""
+        return [p.message for p in self.problems if p.severity == "warning"]
+
+    @property
+    def errors(self) -> list[str]:
+        """The messages of every error (unreadable files, USD errors), in order."""
+        return [p.message for p in self.problems if p.severity == "error"]
 
 
 def load_scene(path: str | Path, world: World, camera: str | None = None) -> LoadedScene:
     """Open the USD file at `path` and spawn its prims as entities of `world`.
 
     `camera`: prim path of the camera to make ``world.active_camera``; None picks the first camera
-    in traversal order, and leaves ``world.active_camera`` as it was when the scene has none.
+    in traversal order, or makes one framing the scene (DEFAULT_CAMERA) when it has none.
     The file is read as it is on disk now, even when this process has it open already (its layers
     are reloaded, which also refreshes other stages sharing them).
     Raises SceneError for a missing or unreadable file, a syntax error (message
@@ -115,50 +141,59 @@ def load_scene(path: str | Path, world: World, camera: str | None = None) -> Loa
         raise SceneError(f"{file}: no such scene file", path=file)
     if not file.is_file():
         raise SceneError(f"{file}: not a file", path=file)
-    stage = _open_stage(file)
-
-    warnings: list[str] = []
-
-    def warn(message: str) -> None:
-        log.warning("%s", message)
-        warnings.append(message)
-
-    for error in stage.GetCompositionErrors():
-        warn(f"{file}: composition error: {_clean(str(error))}")
+    problems = Problems()
+    with usd_log.capture() as opening:
+        stage = _open_stage(file)
+    composition = {usd_log.clean(str(error)) for error in stage.GetCompositionErrors()}
+    for problem in opening.problems(composition):
+        problems.add(problem)
+    if not opening.by_message:  # USD reported them some other way: list them ourselves
+        for text in sorted(composition):
+            problems.warn(f"{file}: USD composition error: {text}")
 
     up_axis = str(UsdGeom.GetStageUpAxis(stage))
     meters_per_unit = float(UsdGeom.GetStageMetersPerUnit(stage))
     if not UsdGeom.StageHasAuthoredMetersPerUnit(stage):
-        warn(
+        problems.warn(
             f"{file}: metersPerUnit is not authored, so USD's fallback 0.01 (centimetres) applies and "
             "the scene is scaled by 0.01; author `metersPerUnit = 1` in the layer metadata for metres"
         )
     if not meters_per_unit > 0.0:
-        warn(f"{file}: metersPerUnit = {meters_per_unit} is not positive; using 1")
+        problems.warn(f"{file}: metersPerUnit = {meters_per_unit} is not positive; using 1")
         meters_per_unit = 1.0
     if stage.HasAuthoredMetadata("startTimeCode"):
         time_code = Usd.TimeCode(stage.GetStartTimeCode())
     else:
         time_code = Usd.TimeCode.EarliestTime()
 
-    loader = _Loader(stage, world, time_code, up_axis, meters_per_unit, warn)
-    loader.run()
+    converter = Converter(stage, world, time_code, up_axis, meters_per_unit, problems)
+    walker = _Walker(converter)
+    if usd_log.HAVE_TRAP:
+        with usd_log.capture() as walking:
+            walker.run()
+        for problem in walking.problems():
+            problems.add(problem)
+    else:
+        walker.run()
 
-    chosen = loader.choose_camera(camera, file)
-    if chosen is not None:
-        world.active_camera = loader.entities[chosen]
+    chosen = walker.choose_camera(camera, file)
+    if chosen is None:
+        chosen = walker.default_camera()
+    world.active_camera = walker.entities[chosen]
 
     return LoadedScene(
         stage=stage,
         root_layer=Path(stage.GetRootLayer().realPath or file),
         layers=_layer_files(stage),
-        assets=list(dict.fromkeys(loader.assets)),
+        assets=list(dict.fromkeys(converter.textures.files)),
         camera=chosen,
-        entities=loader.entities,
+        entities=walker.entities,
         up_axis=up_axis,
         meters_per_unit=meters_per_unit,
         time_code=time_code,
-        warnings=warnings,
+        problems=problems.items,
+        skipped=problems.skipped,
+        failed_textures=converter.textures.failed_files,
     )
 
 
@@ -217,265 +252,188 @@ def _layer_files(stage: Any) -> list[Path]:
 
 
 _SILENTLY_SKIPPED = (UsdShade.Material, UsdShade.NodeGraph, UsdShade.Shader, UsdGeom.Subset)
+_HIDDEN_PURPOSES = ("guide", "proxy")
+_IDENTITY = np.eye(4)
 
 
-class _Loader:
-    """One walk over a stage, spawning into one world."""
+@dataclass(slots=True)
+class _Record:
+    """One prim met by the walk, waiting to be spawned: its local matrix (engine convention, stage
+    units; stage correction not applied) and its components."""
 
-    def __init__(self, stage: Any, world: World, time: Any, up_axis: str, meters_per_unit: float, warn: Any) -> None:
-        self.stage = stage
-        self.world = world
-        self.time = time
-        self.meters_per_unit = meters_per_unit
-        self.correction = stage_correction(up_axis, meters_per_unit)
-        self.warn = warn
+    path: str
+    parent: str
+    type_name: str
+    local: np.ndarray
+    reset: bool
+    components: list[Any]
+    prim: Any
+
+
+class _Walker:
+    """One walk over a stage: transforms and entities; the components come from the Converter.
+
+    The walk first collects every prim's local matrix and components, then splits all matrices
+    into translation/rotation/scale in one vectorised pass (engine/scene/xform.py) and spawns the
+    entities parents first: per-prim numpy calls cost more than the whole batch on large scenes.
+    """
+
+    def __init__(self, converter: Converter) -> None:
+        self.converter = converter
+        self.stage = converter.stage
+        self.world = converter.world
+        self.time = converter.time
+        self.problems = converter.problems
+        self.correction = stage_correction(converter.up_axis, converter.meters_per_unit)
         self.entities: dict[str, int] = {}
         #: prim path -> (4, 4) world matrix the engine will compute for it (metres, Y-up)
         self.world_matrices: dict[str, np.ndarray] = {}
-        self.cameras: list[str] = []
-        self.assets: list[Path] = []
-        self._materials_read: set[str] = set()
-        self._warned: set[tuple[str, str]] = set()
-
-    def warn_once(self, topic: str, type_name: str, message: str) -> None:
-        if (topic, type_name) not in self._warned:
-            self._warned.add((topic, type_name))
-            self.warn(message)
+        self._records: list[_Record] = []
+        #: prim paths below an invisible prim (or invisible themselves)
+        self._invisible: set[str] = set()
 
     def run(self) -> None:
-        predicate = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
+        predicate = Usd.TraverseInstanceProxies(Usd.PrimIsDefined & ~Usd.PrimIsAbstract)
         walk = iter(Usd.PrimRange.Stage(self.stage, predicate))
         for prim in walk:
             if not self.visit(prim):
                 walk.PruneChildren()
+        self.spawn()
 
     def visit(self, prim: Any) -> bool:
-        """Spawn `prim`'s entity; False when it and its subtree are skipped."""
+        """Record `prim`'s entity-to-be; False when its subtree is not walked."""
         path = str(prim.GetPath())
+        if not prim.IsActive():
+            self.problems.skip(path, "inactive (active = false)")
+            return False
         type_name = str(prim.GetTypeName())
         reset = False
+        parent_path = path.rsplit("/", 1)[0] or "/"
         if prim.IsA(UsdGeom.Xformable):
+            purpose = prim.GetAttribute("purpose")
+            if purpose.HasAuthoredValue() and str(purpose.Get()) in _HIDDEN_PURPOSES:
+                self.problems.skip(path, f"purpose = {purpose.Get()}")
+                return False
             xformable = UsdGeom.Xformable(prim)
             local = from_gf(xformable.GetLocalTransformation(self.time))
             reset = bool(xformable.GetResetXformStack())
         elif type_name == "" or prim.IsA(UsdGeom.Scope):
-            local = np.eye(4)
+            local = _IDENTITY
         elif any(prim.IsA(schema) for schema in _SILENTLY_SKIPPED):
             return False
         else:
-            self.warn_once(
-                "type",
-                type_name,
+            self.problems.once(
+                ("type", type_name),
                 f"{path}: prims of type {type_name!r} are not handled; skipped with their children "
                 "(this is the first one)",
-            )
-            return False
-
-        parent_path = str(prim.GetPath().GetParentPath())
-        parent = self.entities.get(parent_path)
-        parent_world = self.world_matrices.get(parent_path)
-        trs_matrix = self._engine_local(path, local, reset, parent_world)
-        trs = decompose(trs_matrix)
-        if not trs.exact:
-            if reset and parent_world is not None:
-                self.warn(
-                    f"{path}: resetXformStack cannot be honoured exactly: relative to its parent entity "
-                    f"the transform has shear (the parent's scale is non-uniform); using the closest "
-                    f"translation/rotation/scale (relative error {trs.error:.2g})"
-                )
-            else:
-                order = [str(op.GetOpName()) for op in UsdGeom.Xformable(prim).GetOrderedXformOps()]
-                self.warn(
-                    f"{path}: xformOpOrder {order} makes a matrix with shear or projection that "
-                    f"translation/rotation/scale cannot represent; using the closest one "
-                    f"(relative error {trs.error:.2g})"
-                )
-        base = np.eye(4) if parent_world is None else parent_world
-        self.world_matrices[path] = base @ compose(trs.translation, trs.rotation, trs.scale)
-
-        components = self.components(prim, path, type_name)
-        try:
-            entity = self.world.spawn(
                 path,
-                *components,
-                parent=parent,
-                translation=trs.translation,
-                rotation=trs.rotation,
-                scale=trs.scale,
-                type_name=type_name,
+                f"{type_name} prims",
             )
-        except ValueError as exc:
-            raise SceneError(f"{exc}; load a scene into an empty World") from None
-        self.entities[path] = entity
-        return True
+            self.problems.skip(path, f"type {type_name} not handled")
+            return False
+        visible = parent_path not in self._invisible
+        if visible and prim.IsA(UsdGeom.Imageable):
+            visible = prim.GetAttribute("visibility").Get(self.time) != UsdGeom.Tokens.invisible
+        if not visible:
+            self._invisible.add(path)
+        if prim.IsModel():
+            draw_mode = prim.GetAttribute("model:drawMode")
+            if draw_mode.HasAuthoredValue() and str(draw_mode.Get()) not in ("default", "inherited"):
+                self.problems.once(
+                    ("drawMode",),
+                    f"{path}.model:drawMode = {draw_mode.Get()!r}: draw modes are not supported; drawing the "
+                    "full geometry (this is the first such model)",
+                    path,
+                    "model:drawMode",
+                )
+        if is_dome(prim):
+            turn = dome_pole_rotation(prim, self.converter.up_axis, self.time)
+            if turn is not None:
+                local = local @ turn
+        result = self.converter.components(prim, visible)
+        self._records.append(_Record(path, parent_path, type_name, local, reset, result.components, prim))
+        return not result.prune
 
-    def _engine_local(self, path: str, local: np.ndarray, reset: bool, parent_world: np.ndarray | None) -> np.ndarray:
-        """(4, 4) local matrix of the entity in the engine (stage correction at the roots)."""
-        if not reset:
-            return local if parent_world is not None else self.correction @ local
-        target = self.correction @ local  # resetXformStack: the ops are the prim's whole world transform
-        if parent_world is None:
-            return target
-        try:
-            return np.asarray(np.linalg.solve(parent_world, target))
-        except np.linalg.LinAlgError:
-            self.warn(
-                f"{path}: resetXformStack cannot be honoured: its parent's world matrix is singular "
-                "(zero scale); using the pseudo-inverse"
-            )
-            return np.asarray(np.linalg.pinv(parent_world) @ target)
+    def spawn(self) -> None:
+        """Decompose every recorded local matrix, then spawn the entities parents first."""
+        records = self._records
+        if not records:
+            return
+        index = {r.path: i for i, r in enumerate(records)}
+        parents = np.array([index.get(r.parent, -1) for r in records])
+        locals_ = np.stack([r.local for r in records])
+        roots = parents < 0
+        locals_[roots] = self.correction @ locals_[roots]
+        trs = decompose_many(locals_)
+        worlds = compose_many(trs.translation, trs.rotation, trs.scale)
+        for i, record in enumerate(records):
+            if parents[i] >= 0:
+                worlds[i] = worlds[parents[i]] @ worlds[i]
+            if record.reset:
+                self._reset(i, record, parents[i], trs, worlds)
+            elif not trs.exact[i]:
+                order = [str(op.GetOpName()) for op in UsdGeom.Xformable(record.prim).GetOrderedXformOps()]
+                self.problems.warn(
+                    f"{record.path}.xformOpOrder {order} makes a matrix with shear or projection that "
+                    f"translation/rotation/scale cannot represent; using the closest one "
+                    f"(relative error {trs.error[i]:.2g})",
+                    record.path,
+                )
+        for i, record in enumerate(records):
+            self.world_matrices[record.path] = worlds[i]
+            parent = self.entities.get(record.parent)
+            try:
+                entity = self.world.spawn(
+                    record.path,
+                    *record.components,
+                    parent=parent,
+                    translation=trs.translation[i],
+                    rotation=trs.rotation[i],
+                    scale=trs.scale[i],
+                    type_name=record.type_name,
+                )
+            except ValueError as exc:
+                raise SceneError(f"{exc}; load a scene into an empty World") from None
+            self.entities[record.path] = entity
+        self._records = []
 
-    # -- components -----------------------------------------------------------------------------
-
-    def components(self, prim: Any, path: str, type_name: str) -> list[Any]:
-        if prim.IsA(UsdGeom.Mesh):
-            return self.mesh(prim, path)
-        if prim.IsA(UsdGeom.Camera):
-            self.cameras.append(path)
-            return [self.camera(prim, path), *self.effects(prim, path)]
-        if prim.IsA(UsdLux.DistantLight):
-            return self.distant_light(prim, path)
-        if prim.HasAPI(UsdLux.LightAPI):
-            self.warn_once(
-                "light",
-                type_name,
-                f"{path}: {type_name} lights are not supported yet; no light made for them",
+    def _reset(self, i: int, record: _Record, parent: int, trs: Any, worlds: np.ndarray) -> None:
+        """Row `i` of `trs` and `worlds` for a prim with resetXformStack: its ops are its whole world
+        transform, so its local one is what puts it there under its parent entity."""
+        target = self.correction @ record.local
+        if parent >= 0:
+            parent_world = worlds[parent]
+            try:
+                target = np.asarray(np.linalg.solve(parent_world, target))
+            except np.linalg.LinAlgError:
+                self.problems.warn(
+                    f"{record.path}: resetXformStack cannot be honoured: its parent's world matrix is singular "
+                    "(zero scale); using the pseudo-inverse",
+                    record.path,
+                )
+                target = np.asarray(np.linalg.pinv(parent_world) @ target)
+        one = decompose(target)
+        trs.translation[i], trs.rotation[i], trs.scale[i] = one.translation, one.rotation, one.scale
+        local = compose(one.translation, one.rotation, one.scale)
+        worlds[i] = local if parent < 0 else worlds[parent] @ local
+        if not one.exact and parent >= 0:
+            self.problems.warn(
+                f"{record.path}: resetXformStack cannot be honoured exactly: relative to its parent entity "
+                f"the transform has shear (the parent's scale is non-uniform); using the closest "
+                f"translation/rotation/scale (relative error {one.error:.2g})",
+                record.path,
             )
-        elif prim.IsA(UsdGeom.Gprim) or prim.IsA(UsdGeom.PointInstancer):
-            self.warn_once(
-                "gprim",
-                type_name,
-                f"{path}: {type_name} prims are not drawn yet (only Mesh); entity has no mesh",
-            )
-        return []
-
-    def mesh(self, prim: Any, path: str) -> list[Any]:
-        data = read_mesh(UsdGeom.Mesh(prim), self.time, self.warn)
-        if data is None:
-            return []
-        self.world.meshes[path] = data
-        if UsdShade.MaterialBindingAPI(prim).GetMaterialBindSubsets():
-            self.warn(
-                f"{path}: per-face materials (GeomSubsets bound with material:binding) are not supported "
-                "yet; the whole mesh uses the mesh's own material"
-            )
-        imageable = UsdGeom.Imageable(prim)
-        visible = (
-            imageable.ComputeVisibility(self.time) != UsdGeom.Tokens.invisible
-            and imageable.ComputePurpose() != UsdGeom.Tokens.guide
-        )
-        return [MeshRenderer(mesh=path, material=self.material_key(prim), visible=visible)]
-
-    def material_key(self, prim: Any) -> str:
-        material = bound_material(prim)
-        if material is not None:
-            key = str(material.GetPath())
-            if key not in self._materials_read:
-                self._materials_read.add(key)
-                self.world.materials[key] = read_material(material, self.time, self.warn, self.assets)
-            return key
-        from_color = display_color_material(prim, self.time, self.warn)
-        if from_color is None:
-            return DEFAULT_MATERIAL
-        key, value = from_color
-        self.world.materials[key] = value
-        return key
-
-    def camera(self, prim: Any, path: str) -> Camera:
-        """Camera of a UsdGeom.Camera: fov from focal length and aperture, clipping in metres."""
-        usd = UsdGeom.Camera(prim)
-        t = self.time
-        projection = usd.GetProjectionAttr().Get(t)
-        if projection != UsdGeom.Tokens.perspective:
-            self.warn(f"{path}: projection = {projection!r} is not supported yet; drawing it in perspective")
-        focal = float(usd.GetFocalLengthAttr().Get(t))
-        h_aperture = float(usd.GetHorizontalApertureAttr().Get(t))
-        v_aperture = float(usd.GetVerticalApertureAttr().Get(t))
-        result = Camera()
-        if focal > 0.0 and v_aperture > 0.0 and h_aperture > 0.0:
-            # focalLength and apertures share one unit (tenths of a scene unit), so only ratios matter.
-            result.vertical_fov = 2.0 * math.atan(v_aperture / (2.0 * focal))
-            result.aspect = h_aperture / v_aperture
-        else:
-            self.warn(
-                f"{path}: focalLength = {focal:g}, horizontalAperture = {h_aperture:g}, "
-                f"verticalAperture = {v_aperture:g} must all be positive; using the default field of view"
-            )
-        near, far = (float(c) * self.meters_per_unit for c in usd.GetClippingRangeAttr().Get(t))
-        if 0.0 < near < far:
-            result.near, result.far = near, far
-        else:
-            self.warn(
-                f"{path}: clippingRange = ({near:g}, {far:g}) m needs 0 < near < far; "
-                f"using ({result.near:g}, {result.far:g})"
-            )
-        return result
-
-    def effects(self, prim: Any, path: str) -> list[Any]:
-        """The default effect settings, with the prim's ``engine:<effect>:<field>`` overrides."""
-        out: list[Any] = []
-        for name, cls in EFFECTS.items():
-            enabled = _engine_value(prim, f"{name}:enabled", self.time)
-            if enabled is not None and not enabled:
-                continue
-            settings = cls()
-            for f in dataclasses.fields(settings):
-                value = _engine_value(prim, f"{name}:{f.name}", self.time)
-                if value is None:
-                    continue
-                coerced = _coerce(value, getattr(settings, f.name))
-                if coerced is None:
-                    self.warn(f"{path}: engine:{name}:{f.name} = {value!r} has the wrong type; ignored")
-                else:
-                    setattr(settings, f.name, coerced)
-            out.append(settings)
-        for attr in prim.GetAuthoredAttributes():
-            parts = str(attr.GetName()).removeprefix("userProperties:").split(":")
-            if len(parts) == 3 and parts[0] == "engine" and parts[1] in EFFECTS:
-                known = {f.name for f in dataclasses.fields(EFFECTS[parts[1]])} | {"enabled"}
-                if parts[2] not in known:
-                    self.warn(
-                        f"{path}: {attr.GetName()}: {parts[1]} has no setting {parts[2]!r} "
-                        f"(settings: {', '.join(sorted(known))}); ignored"
-                    )
-        return out
-
-    def distant_light(self, prim: Any, path: str) -> list[Any]:
-        light = UsdLux.DistantLight(prim)
-        t = self.time
-        if UsdGeom.Imageable(prim).ComputeVisibility(t) == UsdGeom.Tokens.invisible:
-            log.info("%s: DistantLight is invisible; no light made", path)
-            return []
-        if not light.GetIntensityAttr().HasAuthoredValue():
-            self.warn(
-                f"{path}: inputs:intensity is not authored; using UsdLux's fallback "
-                f"{float(light.GetIntensityAttr().Get(t)):g} (sunlight in lux), which is very bright "
-                "until physical camera exposure lands: author an intensity (e.g. 3) or render with "
-                "--set tonemap.exposure=-14"
-            )
-        intensity = float(light.GetIntensityAttr().Get(t))
-        exposure = float(light.GetExposureAttr().Get(t))
-        color = [float(c) for c in light.GetColorAttr().Get(t)]
-        if light.GetEnableColorTemperatureAttr().Get(t):
-            tint = UsdLux.BlackbodyTemperatureAsRgb(float(light.GetColorTemperatureAttr().Get(t)))
-            color = [c * float(k) for c, k in zip(color, tint, strict=True)]
-        return [
-            DirectionalLight(
-                color=(color[0], color[1], color[2]),
-                illuminance=intensity * 2.0**exposure,
-                angle=float(light.GetAngleAttr().Get(t)),
-            )
-        ]
 
     # -- camera choice --------------------------------------------------------------------------
 
     def choose_camera(self, camera: str | None, file: Path) -> str | None:
-        """Prim path of the camera to activate (see load_scene), or None."""
+        """Prim path of the camera to activate (see load_scene), or None when the scene has none."""
+        cameras = self.converter.cameras
         if camera is None:
-            return self.cameras[0] if self.cameras else None
-        if camera in self.cameras:
+            return cameras[0] if cameras else None
+        if camera in cameras:
             return camera
-        found = ", ".join(self.cameras) or "none"
+        found = ", ".join(cameras) or "none"
         prim = self.stage.GetPrimAtPath(camera) if Sdf.Path.IsValidPathString(camera) else None
         if prim and prim.IsA(UsdGeom.Camera):
             reason = "is not loaded (inactive, or under a skipped prim)"
@@ -485,28 +443,54 @@ class _Loader:
             reason = "is not a prim of this scene"
         raise SceneError(f"{file}: camera {camera} {reason}; cameras in the scene: {found}", path=file)
 
+    def default_camera(self) -> str:
+        """Spawn DEFAULT_CAMERA framing what is drawn; its path."""
+        lower, upper = self.bounds()
+        camera, position, rotation = framing_camera(lower, upper)
+        self.entities[DEFAULT_CAMERA] = self.world.spawn(
+            DEFAULT_CAMERA, camera, *default_effects(), translation=position, rotation=rotation, type_name="Camera"
+        )
+        layer = self.stage.GetRootLayer().identifier
+        log.info("%s: the scene has no camera; made %s framing it", layer, DEFAULT_CAMERA)
+        return DEFAULT_CAMERA
 
-def _engine_value(prim: Any, name: str, time: Any) -> Any:
-    """Authored value of ``engine:<name>`` (or ``userProperties:engine:<name>``), or None."""
-    for prefix in ("engine:", "userProperties:engine:"):
-        attr = prim.GetAttribute(prefix + name)
-        if attr and attr.HasAuthoredValue():
-            return attr.Get(time)
-    return None
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) world-space corners (metres) of every drawn mesh; a unit box when none."""
+        corners: list[np.ndarray] = []
+        boxes: dict[str, np.ndarray | None] = {}
+
+        def box(key: str) -> np.ndarray | None:
+            if key not in boxes:
+                mesh = self.world.meshes.get(key)
+                boxes[key] = None if mesh is None or not len(mesh.positions) else _box_corners(mesh.positions)
+            return boxes[key]
+
+        for _, (renderer, prim) in self.world.get_components(MeshRenderer, Prim):
+            corners_of = box(renderer.mesh)
+            if corners_of is not None and renderer.visible:
+                corners.append((self.world_matrices[prim.path] @ corners_of.T).T[:, :3])
+        for _, (instances, prim) in self.world.get_components(PointInstances, Prim):
+            for batch in instances.batches:
+                corners_of = box(batch.mesh)
+                if corners_of is None or not len(batch.matrices) or not instances.visible:
+                    continue
+                placed = np.einsum("ij,njk,mk->nmi", self.world_matrices[prim.path], batch.matrices, corners_of)
+                corners.append(placed.reshape(-1, 4)[:, :3])
+        if not corners:
+            return np.full(3, -0.5), np.full(3, 0.5)
+        points = np.concatenate(corners)
+        points = points[np.isfinite(points).all(axis=1)]
+        if not len(points):
+            return np.full(3, -0.5), np.full(3, 0.5)
+        return points.min(axis=0), points.max(axis=0)
 
 
-def _coerce(value: Any, current: Any) -> Any:
-    """`value` as the type of the setting's `current` value, or None when it does not fit."""
-    if isinstance(current, bool):
-        return bool(value) if isinstance(value, bool | int) else None
-    if isinstance(current, int | float):
-        return type(current)(value) if isinstance(value, int | float) and not isinstance(value, bool) else None
-    if isinstance(current, str):
-        return str(value) if isinstance(value, str) else None
-    if isinstance(current, tuple):
-        try:
-            items = tuple(float(c) for c in value)
-        except TypeError:
-            return None
-        return items if len(items) == len(current) else None
-    return None
+_UNIT_BOX = np.array([[x, y, z, 1.0] for x in (0, 1) for y in (0, 1) for z in (0, 1)])
+
+
+def _box_corners(positions: np.ndarray) -> np.ndarray:
+    """(8, 4) homogeneous corners of the bounding box of (N, 3) `positions`."""
+    lo, hi = positions.min(axis=0).astype(np.float64), positions.max(axis=0).astype(np.float64)
+    box = _UNIT_BOX.copy()
+    box[:, :3] = lo + _UNIT_BOX[:, :3] * (hi - lo)
+    return box

@@ -1,33 +1,63 @@
-"""UsdShade -> Material: the constants of a material's UsdPreviewSurface, and displayColor.
+"""UsdShade -> Material: a material's UsdPreviewSurface, its UsdUVTexture reads, and displayColor.
 
-Only constant values are read for now. An input connected to a texture (UsdUVTexture) or a
-primvar reader takes that reader's authored ``inputs:fallback`` (the channel its output names),
-else the value authored on the surface input itself, else UsdPreviewSurface's default; one warning
-per material says which inputs wait for texture support. The texture files found are reported to
-the caller, so that hot reload can watch them already.
+:func:`read_material` follows the UsdPreviewSurface specification (openusd.org, "UsdPreviewSurface
+Specification", version 2.5):
+
+- ``diffuseColor``, ``emissiveColor``, ``metallic``, ``roughness``, ``occlusion``, ``opacity`` and
+  ``normal`` are read as constants or, when connected (directly, through NodeGraphs or through the
+  material's interface inputs: USD's ``GetValueProducingAttributes``), from a ``UsdUVTexture``. A
+  texture becomes a :class:`TextureRef` in ``Material.textures``: file (decoded once into
+  World.textures, engine/scene/textures.py), the output it is read through (``rgb``, ``r``...),
+  ``wrapS``/``wrapT`` (``useMetadata``, the default, reads as ``repeat``: what exporters mean by
+  leaving it unauthored), ``scale``, ``bias``,
+  ``sourceColorSpace``, ``fallback``, the UV set (the ``varname`` of the UsdPrimvarReader_float2
+  feeding ``inputs:st``, through an optional ``UsdTransform2d``, whose scale, rotation and
+  translation become ``uv_transform``).
+- For a textured input the Material's constant holds a stand-in value: the texture's average
+  (with its channel, colour space, scale and bias applied), or the reader's ``fallback`` when the
+  file is missing or unreadable (the spec's meaning of fallback), so that consumers that do not
+  sample textures still see the right overall colour.
+- ``auto`` colour space reads 8-bit sRGB-tagged files as sRGB for colour inputs (diffuseColor,
+  emissiveColor) and as raw values for the others (TextureRef's convention).
+- A material whose surface is not a UsdPreviewSurface (MaterialX-only, MDL...) is not read: the
+  caller falls back to the gprim's displayColor, with one warning naming the material.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from pxr import Sdf, UsdGeom, UsdShade
 
-from engine.components.render import Material
+from engine.components.render import Material, TextureData, TextureRef
+from engine.scene.problems import Problems
+from engine.scene.textures import Textures
 
-Warn = Callable[[str], None]
-
-#: UsdPreviewSurface inputs read, with the spec's defaults (they match Material's defaults).
-_DEFAULTS: dict[str, Any] = {
+#: UsdPreviewSurface inputs read -> the spec's default (they match Material's defaults).
+DEFAULTS: dict[str, Any] = {
     "diffuseColor": (0.18, 0.18, 0.18),
+    "emissiveColor": (0.0, 0.0, 0.0),
     "metallic": 0.0,
     "roughness": 0.5,
-    "emissiveColor": (0.0, 0.0, 0.0),
+    "occlusion": 1.0,
+    "opacity": 1.0,
+    "normal": (0.0, 0.0, 1.0),
 }
+COLOR_INPUTS = ("diffuseColor", "emissiveColor")
 _CHANNELS = {"r": 0, "g": 1, "b": 2, "a": 3}
+_WRAPS = ("black", "clamp", "repeat", "mirror")
+_READER_IDS = ("UsdPrimvarReader_float2", "UsdPrimvarReader_float3", "UsdPrimvarReader_float")
+
+
+@dataclass(slots=True)
+class MaterialInfo:
+    """What :func:`read_material` made: the Material and the UV sets (primvar names) it reads."""
+
+    material: Material
+    uv_sets: list[str] = field(default_factory=list)
 
 
 def bound_material(prim: Any) -> Any:
@@ -37,57 +67,69 @@ def bound_material(prim: Any) -> Any:
     return material if material else None
 
 
-def read_material(material: Any, time: Any, warn: Warn, assets: list[Path]) -> Material:
-    """Material of UsdShade.Material `material` at Usd.TimeCode `time`.
-
-    Texture file paths met on the way are appended (resolved, absolute) to `assets`.
-    """
+def read_material(material: Any, time: Any, textures: Textures, problems: Problems) -> MaterialInfo | None:
+    """The Material of UsdShade.Material `material` at Usd.TimeCode `time`, or None when it has no
+    UsdPreviewSurface (warned here, once per material; the caller uses displayColor)."""
     path = str(material.GetPath())
     shader, _, _ = material.ComputeSurfaceSource(UsdShade.Tokens.universalRenderContext)
-    if not shader:
+    if not shader or shader.GetShaderId() != "UsdPreviewSurface":
         contexts = sorted(str(o.GetBaseName()) for o in material.GetSurfaceOutputs())
-        warn(
-            f"{path}: material has no universal outputs:surface connected to a shader "
-            f"(outputs found: {', '.join(contexts) or 'none'}); using the default material values"
+        if "mtlx:surface" in contexts or any(c.startswith("mtlx") for c in contexts):
+            what, feature = "only a MaterialX surface (outputs:mtlx:surface)", "MaterialX material"
+        elif shader:
+            what, feature = f"surface shader {shader.GetPath()} of type {shader.GetShaderId()!r}", "non-preview shader"
+        else:
+            found = ", ".join(f"outputs:{c}" for c in contexts) or "no surface output"
+            what, feature = f"no UsdPreviewSurface connected ({found})", "material without surface"
+        problems.warn(
+            f"{path}: material has {what}, which is not supported; its gprims use their displayColor", path, feature
         )
-        return Material()
-    shader_id = shader.GetShaderId()
-    if shader_id != "UsdPreviewSurface":
-        warn(
-            f"{path}: surface shader {shader.GetPath()} is {shader_id!r}, not UsdPreviewSurface; "
-            "using the default material values"
-        )
-        return Material()
+        return None
 
-    textured: list[str] = []
-    values = {name: _input_value(shader, name, default, time, textured, assets) for name, default in _DEFAULTS.items()}
-    if textured:
-        warn(
-            f"{path}: {', '.join(f'inputs:{n}' for n in textured)} of {shader.GetPath()} come from "
-            "textures or primvar readers, which arrive in a later issue; using constant fallbacks"
+    reader = _Reader(path, shader, time, textures, problems)
+    values = {name: reader.value(name, default) for name, default in DEFAULTS.items()}
+    # Unsupported features: one warning per feature and scene, naming the first material.
+    if reader.primvar_inputs:
+        problems.once(
+            ("primvar reader",),
+            f"{path}: {', '.join(f'inputs:{n}' for n in reader.primvar_inputs)} of {shader.GetPath()} read a "
+            "primvar through a UsdPrimvarReader, which is not supported; using the input's constant "
+            "(this is the first such material)",
+            path,
+            "primvar reader on a surface input",
         )
-    use_specular = _input_value(shader, "useSpecularWorkflow", 0, time, [], assets)
-    if int(use_specular) == 1:
-        warn(
-            f"{path}: {shader.GetPath()}.inputs:useSpecularWorkflow = 1 is not supported; "
-            "reading it as the metallic workflow"
+    if int(reader.value("useSpecularWorkflow", 0)) == 1:
+        problems.once(
+            ("useSpecularWorkflow",),
+            f"{shader.GetPath()}.inputs:useSpecularWorkflow = 1: the specular workflow is not supported; "
+            "reading the material as metallic/roughness (this is the first such material)",
+            path,
+            "useSpecularWorkflow",
         )
-    opacity = _input_value(shader, "opacity", 1.0, time, [], assets)
-    if float(opacity) < 1.0:
-        warn(
-            f"{path}: {shader.GetPath()}.inputs:opacity = {float(opacity):g}: "
-            "transparency is not supported yet; drawn opaque"
+    opacity = float(values["opacity"])
+    if opacity < 1.0 or "opacity" in reader.textures:
+        problems.once(
+            ("opacity",),
+            f"{shader.GetPath()}.inputs:opacity: transparency is not supported yet; drawn opaque "
+            "(this is the first such material)",
+            path,
+            "opacity",
         )
-
-    return Material(
-        diffuse_color=_color(values["diffuseColor"]),
-        metallic=float(np.clip(float(values["metallic"]), 0.0, 1.0)),
-        roughness=float(np.clip(float(values["roughness"]), 0.0, 1.0)),
-        emissive_color=_color(values["emissiveColor"], upper=None),
+    return MaterialInfo(
+        material=Material(
+            diffuse_color=_color(values["diffuseColor"]),
+            metallic=float(np.clip(float(values["metallic"]), 0.0, 1.0)),
+            roughness=float(np.clip(float(values["roughness"]), 0.0, 1.0)),
+            emissive_color=_color(values["emissiveColor"], upper=None),
+            occlusion=float(np.clip(float(values["occlusion"]), 0.0, 1.0)),
+            opacity=float(np.clip(opacity, 0.0, 1.0)),
+            textures=reader.textures,
+        ),
+        uv_sets=list(dict.fromkeys(ref.uv_set for ref in reader.textures.values())),
     )
 
 
-def display_color_material(prim: Any, time: Any, warn: Warn) -> tuple[str, Material] | None:
+def display_color_material(prim: Any, time: Any, problems: Problems) -> tuple[str, Material] | None:
     """(key, Material) from the gprim's ``primvars:displayColor``, or None when unauthored.
 
     The key is the attribute's path (``/World/Ball.primvars:displayColor``). A displayColor that
@@ -101,10 +143,13 @@ def display_color_material(prim: Any, time: Any, warn: Warn) -> tuple[str, Mater
         return None
     colors = np.asarray(values, dtype=np.float64).reshape(-1, 3)
     interpolation = primvar.GetInterpolation()
-    if interpolation != UsdGeom.Tokens.constant and len(colors) > 1:
-        warn(
-            f"{prim.GetPath()}: primvars:displayColor has {interpolation!r} interpolation; per-vertex "
-            "colours are not supported yet, using their mean"
+    if interpolation != UsdGeom.Tokens.constant and len(colors) > 1 and not np.allclose(colors, colors[0]):
+        problems.once(
+            ("displayColor", str(interpolation)),
+            f"{prim.GetPath()}.primvars:displayColor has {interpolation!r} interpolation; per-vertex colours "
+            "are not supported yet, using their mean (this is the first such gprim)",
+            str(prim.GetPath()),
+            f"displayColor {interpolation}",
         )
         color = colors.mean(axis=0)
     else:
@@ -112,33 +157,194 @@ def display_color_material(prim: Any, time: Any, warn: Warn) -> tuple[str, Mater
     return str(primvar.GetAttr().GetPath()), Material(diffuse_color=_color(color))
 
 
-def _input_value(shader: Any, name: str, default: Any, time: Any, textured: list[str], assets: list[Path]) -> Any:
-    """The constant value of `shader`'s input `name` (see the module docstring)."""
-    shader_input = shader.GetInput(name)
-    if not shader_input:
-        return default
-    own = shader_input.GetAttr().Get(time) if shader_input.GetAttr().HasAuthoredValue() else None
-    sources = shader_input.GetValueProducingAttributes()
-    if not sources:
+class _Reader:
+    """Reads the inputs of one UsdPreviewSurface, collecting its textures."""
+
+    def __init__(self, material_path: str, shader: Any, time: Any, textures: Textures, problems: Problems) -> None:
+        self.material_path = material_path
+        self.shader = shader
+        self.time = time
+        self.texture_files = textures
+        self.problems = problems
+        self.textures: dict[str, TextureRef] = {}
+        self.primvar_inputs: list[str] = []
+
+    def value(self, name: str, default: Any) -> Any:
+        """The constant of input `name` (a stand-in when textured; see the module docstring)."""
+        shader_input = self.shader.GetInput(name)
+        if not shader_input:
+            return default
+        own = shader_input.GetAttr().Get(self.time) if shader_input.GetAttr().HasAuthoredValue() else None
+        sources = shader_input.GetValueProducingAttributes()
+        if not sources:
+            return default if own is None else own
+        source = sources[0]
+        output, kind = UsdShade.Utils.GetBaseNameAndType(source.GetName())
+        if kind != UsdShade.AttributeType.Output:
+            value = source.Get(self.time)  # a constant, perhaps through the material's interface
+            return default if value is None else value
+        node = UsdShade.Shader(source.GetPrim())
+        node_id = node.GetShaderId()
+        fallback = _input(node, "fallback", self.time)
+        if node_id == "UsdUVTexture":
+            stand_in = self.texture(name, node, str(output), default)
+            if stand_in is not None:
+                return stand_in
+        elif node_id in _READER_IDS:
+            self.primvar_inputs.append(name)
+        else:
+            self.problems.once(
+                ("shader node", str(node_id)),
+                f"{self.shader.GetPath()}.inputs:{name} is connected to {node.GetPath()} of type {node_id!r}, "
+                "which is not supported; using the input's constant (this is the first such input)",
+                self.material_path,
+                f"shader node {node_id}",
+            )
+        if fallback is not None:
+            return _channel(fallback, str(output), default)
         return default if own is None else own
-    source = sources[0]
-    base_name, kind = UsdShade.Utils.GetBaseNameAndType(source.GetName())
-    if kind != UsdShade.AttributeType.Output:
-        value = source.Get(time)  # a constant, perhaps through a material's interface input
-        return default if value is None else value
-    # Connected to another node's output: a texture, a primvar reader, ...
-    textured.append(name)
-    reader = UsdShade.Shader(source.GetPrim())
-    if reader.GetShaderId() == "UsdUVTexture":
-        file_input = reader.GetInput("file")
-        asset = file_input.Get(time) if file_input else None
-        if isinstance(asset, Sdf.AssetPath) and asset.resolvedPath:
-            assets.append(Path(asset.resolvedPath))
-    fallback_input = reader.GetInput("fallback")
-    if fallback_input and fallback_input.GetAttr().HasAuthoredValue():
-        fallback = fallback_input.Get(time)
-        return _channel(fallback, str(base_name), default)
-    return default if own is None else own
+
+    def texture(self, name: str, node: Any, output: str, default: Any) -> Any:
+        """Record the TextureRef of input `name` read from UsdUVTexture `node`; the stand-in
+        constant, or None to use the reader's fallback (no file, or the file failed)."""
+        where = f"{node.GetPath()}.inputs:file"
+        asset = _input(node, "file", self.time)
+        if not isinstance(asset, Sdf.AssetPath) or not asset.path:
+            self.problems.warn(
+                f"{where}: UsdUVTexture has no file; {self.shader.GetPath()}.inputs:{name} uses its constant",
+                str(node.GetPath()),
+            )
+            return None
+        if "<UDIM>" in asset.path:
+            self.problems.warn(
+                f"{where} = @{asset.path}@: UDIM tiled textures are not supported; using the fallback value",
+                str(node.GetPath()),
+                "UDIM textures",
+            )
+            return None
+        file = _resolve(node.GetInput("file"), asset)
+        key = self.texture_files.get(file, where)
+        ref = TextureRef(
+            texture=key,
+            channel=output if output in ("rgb", "r", "g", "b", "a") else "rgb",
+            color_space=str(_input(node, "sourceColorSpace", self.time) or "auto"),
+            wrap_s=self._wrap(node, "wrapS"),
+            wrap_t=self._wrap(node, "wrapT"),
+            scale=_float4(_input(node, "scale", self.time), (1.0, 1.0, 1.0, 1.0)),
+            bias=_float4(_input(node, "bias", self.time), (0.0, 0.0, 0.0, 0.0)),
+            fallback=_float4(_input(node, "fallback", self.time), (0.0, 0.0, 0.0, 1.0)),
+        )
+        self._coordinates(node, ref)
+        self.textures[name] = ref
+        if self.texture_files.failed(key):
+            return None
+        return average(self.texture_files.world.textures[key], ref, name in COLOR_INPUTS, default)
+
+    def _wrap(self, node: Any, name: str) -> str:
+        value = str(_input(node, name, self.time) or "useMetadata")
+        if value == "useMetadata":
+            return "repeat"
+        if value not in _WRAPS:
+            self.problems.warn(
+                f"{node.GetPath()}.inputs:{name} = {value!r} is not a wrap mode ({', '.join(_WRAPS)}); using repeat",
+                str(node.GetPath()),
+            )
+            return "repeat"
+        return value
+
+    def _coordinates(self, node: Any, ref: TextureRef) -> None:
+        """Fill ref.uv_set and ref.uv_transform from what feeds the texture's ``inputs:st``."""
+        source = _connected_node(node, "st")
+        if source is not None and source.GetShaderId() == "UsdTransform2d":
+            scale = _input(source, "scale", self.time)
+            translation = _input(source, "translation", self.time)
+            su, sv = (1.0, 1.0) if scale is None else (float(scale[0]), float(scale[1]))
+            tu, tv = (0.0, 0.0) if translation is None else (float(translation[0]), float(translation[1]))
+            ref.uv_transform = (su, sv, float(_input(source, "rotation", self.time) or 0.0), tu, tv)
+            source = _connected_node(source, "in")
+        if source is not None and source.GetShaderId() in _READER_IDS:
+            varname = _input(source, "varname", self.time)
+            if varname:
+                ref.uv_set = str(varname)
+                return
+        self.problems.once(
+            ("st", str(node.GetPath())),
+            f"{node.GetPath()}.inputs:st is not fed by a UsdPrimvarReader_float2 naming a primvar; "
+            "reading the mesh's primvars:st",
+            str(node.GetPath()),
+        )
+
+
+def average(texture: TextureData, ref: TextureRef, color_input: bool, default: Any) -> Any:
+    """The mean value input `ref` reads from `texture` (channel, colour space, scale and bias
+    applied): a float for single-channel outputs, an RGB triple for ``rgb``. Sampled on a grid of
+    at most about 64 x 64 texels."""
+    pixels = texture.pixels
+    step = max(1, max(pixels.shape[0], pixels.shape[1]) // 64)
+    sample = pixels[::step, ::step].reshape(-1, pixels.shape[2]).astype(np.float64)
+    if pixels.dtype == np.uint8:
+        sample /= 255.0
+    if ref.color_space == "sRGB" or (ref.color_space == "auto" and texture.srgb and color_input):
+        rgb = sample[:, :3]
+        sample[:, :3] = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)  # IEC 61966-2-1
+    channels = sample.shape[1]
+    if channels < 3:  # grey (+ alpha): replicated into r, g, b as image readers do
+        grey = sample[:, :1]
+        alpha = sample[:, 1:2] if channels == 2 else np.ones_like(grey)
+        sample = np.concatenate([grey, grey, grey, alpha], axis=1)
+    elif channels == 3:
+        sample = np.concatenate([sample, np.ones_like(sample[:, :1])], axis=1)
+    mean = sample.mean(axis=0) * np.asarray(ref.scale) + np.asarray(ref.bias)
+    if ref.channel == "rgb":
+        return (float(mean[0]), float(mean[1]), float(mean[2])) if isinstance(default, tuple) else float(mean[0])
+    value = float(mean[_CHANNELS[ref.channel]])
+    return (value, value, value) if isinstance(default, tuple) else value
+
+
+def _input(node: Any, name: str, time: Any) -> Any:
+    """The value of `node`'s input `name`, following connections to interface inputs; None if none."""
+    shader_input = node.GetInput(name)
+    if not shader_input:
+        return None
+    sources = shader_input.GetValueProducingAttributes()
+    if sources:
+        _, kind = UsdShade.Utils.GetBaseNameAndType(sources[0].GetName())
+        if kind != UsdShade.AttributeType.Output:
+            return sources[0].Get(time)
+        return None
+    attr = shader_input.GetAttr()
+    return attr.Get(time) if attr.HasAuthoredValue() else None
+
+
+def _connected_node(node: Any, name: str) -> Any:
+    """The shader whose output feeds `node`'s input `name`, or None."""
+    shader_input = node.GetInput(name)
+    if not shader_input:
+        return None
+    for source in shader_input.GetValueProducingAttributes():
+        _, kind = UsdShade.Utils.GetBaseNameAndType(source.GetName())
+        if kind == UsdShade.AttributeType.Output:
+            return UsdShade.Shader(source.GetPrim())
+    return None
+
+
+def _resolve(file_input: Any, asset: Any) -> Path:
+    """Absolute path of a texture asset: USD's resolved path, else the authored path anchored at the
+    layer that authored it (so a missing file is reported where it was expected)."""
+    if asset.resolvedPath:
+        return Path(asset.resolvedPath)
+    attrs = file_input.GetValueProducingAttributes() or [file_input.GetAttr()]
+    for spec in attrs[0].GetPropertyStack():
+        return Path(spec.layer.ComputeAbsolutePath(asset.path))
+    return Path(asset.path).absolute()
+
+
+def _float4(value: Any, default: tuple[float, float, float, float]) -> tuple[float, float, float, float]:
+    if value is None:
+        return default
+    items = [float(c) for c in value]
+    items = (items + list(default[len(items) :]))[:4]
+    return (items[0], items[1], items[2], items[3])
 
 
 def _channel(value: Any, output: str, default: Any) -> Any:

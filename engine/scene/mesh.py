@@ -1,82 +1,138 @@
-"""UsdGeom.Mesh -> MeshData: triangulation, winding, normals and UVs, de-indexed per face corner.
+"""UsdGeom.Mesh -> MeshData: triangulation, winding, normals, UVs, tangents and GeomSubset groups.
 
 What comes out (see :class:`engine.components.render.MeshData`): one vertex per face corner of
 every kept face (no sharing between faces, so faceVarying normals and UVs need no splitting),
 float32 positions (N, 3) in the prim's local units, unit float32 normals (N, 3), optional float32
-UVs (N, 2) and uint32 triangles (M, 3), counter-clockwise seen from the front.
+UVs (N, 2) and tangents (N, 4), and uint32 triangles (M, 3), counter-clockwise seen from the front.
+Everything is vectorised with numpy over the whole mesh (no Python loop per face).
 
 - Faces are triangulated as fans from their first corner: exact for convex faces, which is what
-  USD exporters write; a concave n-gon may come out folded (documented limitation).
-- Faces with fewer than three corners and faces listed in ``holeIndices`` are dropped.
+  USD exporters write; a concave n-gon may come out folded (documented limitation). Mixed face sizes
+  are fine. Faces with fewer than three corners and faces listed in ``holeIndices`` are dropped.
 - ``orientation = "leftHanded"`` meshes have their winding flipped so fronts stay counter-clockwise.
-- Normals: ``primvars:normals`` if authored, else the ``normals`` attribute, with constant,
-  uniform, vertex, varying or faceVarying interpolation (indexed primvars are flattened); else
-  smooth area-weighted vertex normals computed from the (re-wound) triangles.
-- UVs: ``primvars:st`` if authored, else the first texCoord2f-role float2 primvar, else None.
-- Subdivision surfaces (``subdivisionScheme`` other than ``none``) are drawn as their control cage.
+- Primvars (normals, UVs) may have any interpolation, ``constant``, ``uniform``, ``vertex``,
+  ``varying`` or ``faceVarying``, indexed or not (``ComputeFlattened`` expands the indices).
+- Normals: ``primvars:normals`` if authored, else the ``normals`` attribute; else smooth
+  area-weighted vertex normals computed from the (re-wound) triangles. Subdivision surfaces ignore
+  authored normals (as the UsdGeomMesh spec says) and get the computed ones.
+- UVs: the primvar the material reads (``uv_set``, a UsdPrimvarReader's varname), else ``st``, else
+  the first texCoord2f-role float2 primvar, else None.
+- Tangents (when there are UVs): per-triangle tangents by Lengyel's method (E. Lengyel, "Computing
+  Tangent Space Basis Vectors for an Arbitrary Mesh", Terathon Software, 2001), area-weighted,
+  accumulated over the corners that share a point, a UV and a handedness (so UV seams and mirrored
+  halves keep their own, as MikkTSpace does), Gram-Schmidt orthogonalised against each corner's
+  normal; w = +-1 the handedness of (tangent, bitangent, normal).
+- GeomSubsets: ``subsets`` lists the face indices of each material subset; triangles are reordered
+  so each subset's are contiguous, in the order given, and ``MeshData.groups`` holds (first
+  triangle, count) per subset, plus a last group for the faces in no subset when there are any.
+  A face listed by two subsets goes to the first.
+- Subdivision surfaces (``subdivisionScheme`` other than ``none``) are drawn as their control cage;
+  :attr:`MeshRead.scheme` says which scheme, for the caller to warn once per scheme.
+- Degenerate meshes are not drawn, with a warning naming the prim: no points or faces, NaN or
+  infinite points, index arrays that disagree or reach outside the points.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from pxr import Sdf, UsdGeom
 
 from engine.components.render import MeshData
+from engine.scene.problems import Problems
 
-Warn = Callable[[str], None]
+
+@dataclass(slots=True)
+class MeshRead:
+    """A converted mesh: `data`, the subdivision scheme it was authored with (``none`` for a
+    polygonal mesh), and how many of `data.groups` are the given subsets (the rest: one last group
+    for faces in no subset, when `rest_group`)."""
+
+    data: MeshData
+    scheme: str
+    rest_group: bool
 
 
-def read_mesh(mesh: Any, time: Any, warn: Warn) -> MeshData | None:
+def read_mesh(
+    mesh: Any,
+    time: Any,
+    problems: Problems,
+    uv_set: str | None = None,
+    subsets: list[np.ndarray] | None = None,
+) -> MeshRead | None:
     """Triangulated MeshData of UsdGeom.Mesh `mesh` at Usd.TimeCode `time`, or None (with a
-    warning through `warn`) when it has nothing drawable or its topology is broken."""
+    warning) when it has nothing drawable or its data is broken. `uv_set`: the UV primvar the
+    bound material reads. `subsets`: face indices of each GeomSubset with its own material."""
     path = str(mesh.GetPath())
-    points_value = mesh.GetPointsAttr().Get(time)
-    counts_value = mesh.GetFaceVertexCountsAttr().Get(time)
-    indices_value = mesh.GetFaceVertexIndicesAttr().Get(time)
-    if not points_value or not counts_value or not indices_value:
-        warn(f"{path}: mesh has no points, faceVertexCounts or faceVertexIndices; not drawn")
+    try:
+        points = _array(mesh.GetPointsAttr(), time, 3)
+        counts = _array(mesh.GetFaceVertexCountsAttr(), time, 0)
+        corners = _array(mesh.GetFaceVertexIndicesAttr(), time, 0)
+    except _WrongType as exc:
+        problems.warn(f"{exc}; mesh not drawn", path)
         return None
-    points = np.asarray(points_value, dtype=np.float64).reshape(-1, 3)
-    counts = np.asarray(counts_value, dtype=np.int64)
-    corners = np.asarray(indices_value, dtype=np.int64)
-    if int(counts.sum()) != corners.size or (counts < 0).any():
-        warn(
-            f"{path}: faceVertexCounts sum to {int(counts.sum())} but faceVertexIndices has "
-            f"{corners.size} entries; mesh not drawn"
+    if not len(points) or not len(counts) or not len(corners):
+        problems.warn(
+            f"{path}: mesh has no points, faceVertexCounts or faceVertexIndices (zero faces); not drawn", path
         )
         return None
-    if corners.size and (corners.min() < 0 or corners.max() >= len(points)):
-        warn(
-            f"{path}: faceVertexIndices reach outside the {len(points)} points "
-            f"(range {int(corners.min())}..{int(corners.max())}); mesh not drawn"
+    points = points.astype(np.float64)
+    counts = counts.astype(np.int64)
+    corners = corners.astype(np.int64)
+    if not np.isfinite(points).all():
+        bad = int((~np.isfinite(points)).any(axis=1).sum())
+        problems.warn(f"{path}.points: {bad} of {len(points)} points are NaN or infinite; mesh not drawn", path)
+        return None
+    if int(counts.sum()) != corners.size or (counts < 0).any():
+        problems.warn(
+            f"{path}.faceVertexCounts: they sum to {int(counts.sum())} but faceVertexIndices has "
+            f"{corners.size} entries; mesh not drawn",
+            path,
+        )
+        return None
+    if corners.min() < 0 or corners.max() >= len(points):
+        problems.warn(
+            f"{path}.faceVertexIndices: indices reach outside the {len(points)} points "
+            f"(range {int(corners.min())}..{int(corners.max())}); mesh not drawn",
+            path,
         )
         return None
 
     keep = counts >= 3
     small = int((~keep).sum())
     if small:
-        warn(f"{path}: {small} face(s) with fewer than 3 vertices in faceVertexCounts skipped")
+        problems.warn(f"{path}.faceVertexCounts: {small} face(s) with fewer than 3 vertices skipped", path)
     holes = mesh.GetHoleIndicesAttr().Get(time)
     if holes:
         hole_ids = np.asarray(holes, dtype=np.int64)
         keep[hole_ids[(hole_ids >= 0) & (hole_ids < counts.size)]] = False
     if not keep.any():
-        warn(f"{path}: mesh has no face with 3 or more vertices; not drawn")
+        problems.warn(f"{path}: mesh has no face with 3 or more vertices; not drawn", path)
         return None
 
     # Fan triangles over the kept faces, as indices into the original face-corner array.
     starts = np.cumsum(counts) - counts
-    kept_counts = counts[keep]
-    kept_starts = starts[keep]
-    fan = kept_counts - 2
-    tri_start = np.repeat(kept_starts, fan)
-    k = np.arange(int(fan.sum())) - np.repeat(np.cumsum(fan) - fan, fan)
+    kept_faces = np.flatnonzero(keep)
+    fan = counts[keep] - 2
+    n_triangles = int(fan.sum())
+    tri_start = np.repeat(starts[keep], fan)
+    k = np.arange(n_triangles) - np.repeat(np.cumsum(fan) - fan, fan)
     triangles = np.stack([tri_start, tri_start + k + 1, tri_start + k + 2], axis=1)
     if mesh.GetOrientationAttr().Get(time) == UsdGeom.Tokens.leftHanded:
         triangles = triangles[:, [0, 2, 1]]
+
+    # Which kept face each triangle and each kept corner belongs to (0 .. kept faces - 1).
+    tri_face = np.repeat(np.arange(len(kept_faces)), fan)
+    corner_face = np.repeat(np.arange(len(kept_faces)), counts[keep])
+    groups: list[tuple[int, int]] | None = None
+    rest_group = False
+    if subsets:
+        order, groups, rest_group = _group_triangles(path, kept_faces[tri_face], counts.size, subsets, problems)
+        triangles = triangles[order]
+        tri_face = tri_face[order]
+    faces = (tri_face, corner_face)
 
     # Keep only the corners of kept faces and renumber the triangles onto them.
     corner_kept = np.repeat(keep, counts)
@@ -88,40 +144,169 @@ def read_mesh(mesh: Any, time: Any, warn: Warn) -> MeshData | None:
     def per_corner(values: Any, interpolation: str, what: str, width: int) -> np.ndarray | None:
         flat = _per_corner(values, interpolation, counts, corners, len(points), width)
         if flat is None:
-            warn(
-                f"{path}: {what} has {len(values)} values, which does not fit {interpolation!r} "
-                f"interpolation ({len(points)} points, {counts.size} faces, {corners.size} corners); "
-                "ignored"
+            problems.warn(
+                f"{path}.{what}: {len(values)} values do not fit {interpolation!r} interpolation "
+                f"({len(points)} points, {counts.size} faces, {corners.size} face corners); ignored",
+                path,
             )
             return None
         return flat[corner_kept]
 
+    scheme = str(mesh.GetSubdivisionSchemeAttr().Get(time))
     normals: np.ndarray | None = None
-    authored = _authored_normals(mesh, time)
+    authored = _authored_normals(mesh, time) if scheme == "none" else None
     if authored is not None:
         values, interpolation, what = authored
         normals = per_corner(values, interpolation, what, 3)
-    smooth = _smooth_normals(points, point_of_corner, indices)
     if normals is None:
-        normals = smooth
+        normals = _smooth_normals(points, point_of_corner, indices, faces)
     else:
         length = np.linalg.norm(normals, axis=1)
-        bad = length < 1e-12
-        normals = np.where(bad[:, None], smooth, normals / np.where(bad, 1.0, length)[:, None])
+        bad = (length < 1e-12) | ~np.isfinite(length)
+        normals = normals / np.where(bad, 1.0, length)[:, None]
+        if bad.any():
+            normals[bad] = _smooth_normals(points, point_of_corner, indices, faces)[bad]
 
     uvs: np.ndarray | None = None
-    st = _uv_primvar(mesh)
+    st = _uv_primvar(mesh, uv_set, problems)
     if st is not None:
         values = st.ComputeFlattened(time)
         if values is not None and len(values):
             uvs = per_corner(values, st.GetInterpolation(), st.GetAttr().GetName(), 2)
+    tangents = None if uvs is None else tangent_frames(positions, normals, uvs, indices, point_of_corner, faces)
 
-    return MeshData(
+    data = MeshData(
         positions=np.ascontiguousarray(positions, dtype=np.float32),
         normals=np.ascontiguousarray(normals, dtype=np.float32),
         indices=np.ascontiguousarray(indices, dtype=np.uint32),
         uvs=None if uvs is None else np.ascontiguousarray(uvs, dtype=np.float32),
+        tangents=tangents,
+        groups=groups,
     )
+    return MeshRead(data, scheme, rest_group)
+
+
+class _WrongType(Exception):
+    """An attribute whose authored value does not have the shape its schema gives it."""
+
+
+def _array(attr: Any, time: Any, width: int) -> np.ndarray:
+    """The attribute's value as an (N, width) numeric array ((N,) integers for width 0); empty when
+    unauthored; _WrongType when it is not such an array (USD lets a file author ``int points``)."""
+    value = attr.Get(time)
+    if value is None:
+        return np.zeros((0, width) if width else 0)
+    array = np.asarray(value)
+    ok = array.dtype.kind in "fiu" and (array.ndim == 2 and array.shape[1] == width if width else array.ndim == 1)
+    if width == 0 and ok:
+        ok = array.dtype.kind in "iu"
+    if not ok:
+        expected = f"an array of {width}-vectors" if width else "an int array"
+        authored = type(value).__name__
+        raise _WrongType(f"{attr.GetPath()} holds a {authored} value, not {expected} as {attr.GetTypeName()} needs")
+    return array
+
+
+def _group_triangles(
+    path: str, tri_face: np.ndarray, n_faces: int, subsets: list[np.ndarray], problems: Problems
+) -> tuple[np.ndarray, list[tuple[int, int]], bool]:
+    """(triangle order, groups, whether a last group holds faces in no subset)."""
+    n = len(subsets)
+    group_of_face = np.full(n_faces, n, dtype=np.int64)
+    for i in range(n - 1, -1, -1):  # backwards, so the first subset listing a face wins
+        faces = np.asarray(subsets[i], dtype=np.int64)
+        outside = (faces < 0) | (faces >= n_faces)
+        if outside.any():
+            problems.warn(
+                f"{path}: GeomSubset {i} lists {int(outside.sum())} face indices outside the mesh's {n_faces} faces; "
+                "they are ignored",
+                path,
+            )
+            faces = faces[~outside]
+        group_of_face[faces] = i
+    tri_group = group_of_face[tri_face]
+    order = np.argsort(tri_group, kind="stable")
+    sizes = np.bincount(tri_group, minlength=n + 1)
+    firsts = np.cumsum(sizes) - sizes
+    groups = [(int(firsts[i]), int(sizes[i])) for i in range(n)]
+    rest = bool(sizes[n] > 0)
+    if rest:
+        groups.append((int(firsts[n]), int(sizes[n])))
+    return order, groups, rest
+
+
+def tangent_frames(
+    positions: np.ndarray,
+    normals: np.ndarray,
+    uvs: np.ndarray,
+    indices: np.ndarray,
+    point_of_corner: np.ndarray,
+    faces: tuple[np.ndarray, np.ndarray] | None = None,
+) -> np.ndarray:
+    """(N, 4) float32 tangents (xyz unit, along +u; w = +-1 handedness) per output vertex.
+
+    positions (N, 3), normals (N, 3) unit, uvs (N, 2), indices (M, 3) triangles over the N
+    vertices, point_of_corner (N,): the authored point each vertex came from (vertices of one point
+    with the same UV and handedness are smoothed together). faces: (face of each triangle (M,),
+    face of each vertex (N,)) when the triangles come from polygons, so that a polygon counts once
+    however it was split; None: every triangle is a face of its own (every vertex in one of them).
+    See the module docstring for the method.
+    """
+    p = np.asarray(positions, dtype=np.float32)
+    t = np.ascontiguousarray(uvs, dtype=np.float32)
+    n = len(p)
+    i0, i1, i2 = indices[:, 0], indices[:, 1], indices[:, 2]
+    e1, e2 = p[i1] - p[i0], p[i2] - p[i0]
+    d1, d2 = t[i1] - t[i0], t[i2] - t[i0]
+    r = d1[:, 0] * d2[:, 1] - d2[:, 0] * d1[:, 1]  # twice the signed UV area
+    sign = np.sign(r)  # 0 for triangles without a UV gradient: they add nothing
+    # Lengyel's sdir, tdir times |r|: the directions of +u and +v, weighted by the triangle's area.
+    sdir = (e1 * d2[:, 1:2] - e2 * d1[:, 1:2]) * sign[:, None]
+    tdir = (e2 * d1[:, 0:1] - e1 * d2[:, 0:1]) * sign[:, None]
+    if faces is None:  # one face per triangle: vertices take the sum over the triangles using them
+        owner, source = indices.reshape(-1), np.repeat(np.arange(len(indices)), 3)
+    else:  # one contribution per polygon to each of its vertices
+        tri_face, corner_face = faces
+        n_faces = int(corner_face.max()) + 1 if len(corner_face) else 0
+        sign = np.bincount(tri_face, sign, n_faces)
+        sdir = np.stack([np.bincount(tri_face, sdir[:, k], n_faces) for k in range(3)], axis=1)
+        tdir = np.stack([np.bincount(tri_face, tdir[:, k], n_faces) for k in range(3)], axis=1)
+        owner, source = np.arange(n), corner_face
+    handed = np.bincount(owner, sign[source], n) < 0.0
+    # Weld key: a 64-bit hash of (point, u bits, v bits, handedness); a collision (odds ~N^2 / 2^64)
+    # would only smooth two tangents together.
+    bits = t.view(np.uint32).astype(np.uint64)
+    key = np.asarray(point_of_corner, dtype=np.uint64) * np.uint64(0x9E3779B97F4A7C15)
+    key ^= bits[:, 0] * np.uint64(0xC2B2AE3D27D4EB4F)
+    key ^= bits[:, 1] * np.uint64(0x165667B19E3779F9)
+    key ^= handed.astype(np.uint64)
+    _, weld = np.unique(key, return_inverse=True)
+    weld = weld.reshape(-1)
+    groups = int(weld.max()) + 1
+    tan = np.empty((n, 3), dtype=np.float32)
+    bit = np.empty((n, 3), dtype=np.float32)
+    for k in range(3):
+        tan[:, k] = np.bincount(weld[owner], sdir[source, k], groups)[weld]
+        bit[:, k] = np.bincount(weld[owner], tdir[source, k], groups)[weld]
+
+    nrm = np.asarray(normals, dtype=np.float32)
+    tan -= nrm * np.einsum("ij,ij->i", nrm, tan)[:, None]  # Gram-Schmidt against the normal
+    length = np.sqrt(np.einsum("ij,ij->i", tan, tan))
+    degenerate = length < 1e-12
+    if degenerate.any():  # no UV gradient: any unit vector perpendicular to the normal
+        helper = np.where(np.abs(nrm[:, :1]) < 0.9, _X, _Y)
+        fallback = cross(nrm[degenerate], helper[degenerate])
+        fallback /= np.maximum(np.linalg.norm(fallback, axis=1, keepdims=True), 1e-30)
+        tan[degenerate] = fallback
+        length[degenerate] = 1.0
+    out = np.empty((n, 4), dtype=np.float32)
+    out[:, :3] = tan / length[:, None]
+    out[:, 3] = np.where(np.einsum("ij,ij->i", cross(nrm, out[:, :3]), bit) < 0.0, -1.0, 1.0)
+    return out
+
+
+_X = np.array([[1.0, 0.0, 0.0]], dtype=np.float32)
+_Y = np.array([[0.0, 1.0, 0.0]], dtype=np.float32)
 
 
 def _authored_normals(mesh: Any, time: Any) -> tuple[Any, str, str] | None:
@@ -144,18 +329,27 @@ _TEXCOORD2_TYPES = (
     Sdf.ValueTypeNames.TexCoord2d,
     Sdf.ValueTypeNames.TexCoord2h,
 )
+_FLOAT2_TYPES = (*_TEXCOORD2_TYPES, Sdf.ValueTypeNames.Float2, Sdf.ValueTypeNames.Double2, Sdf.ValueTypeNames.Half2)
 
 
-def _uv_primvar(mesh: Any) -> Any:
-    """The primvar holding the mesh's texture coordinates, or None."""
+def _uv_primvar(mesh: Any, uv_set: str | None, problems: Problems) -> Any:
+    """The primvar holding the mesh's texture coordinates (see the module docstring), or None."""
     api = UsdGeom.PrimvarsAPI(mesh.GetPrim())
+    if uv_set:
+        named = api.GetPrimvar(uv_set)
+        if named and named.HasAuthoredValue() and named.GetTypeName().scalarType in _FLOAT2_TYPES:
+            return named
     st = api.GetPrimvar("st")
-    if st and st.HasAuthoredValue():
-        return st
-    for primvar in api.GetPrimvarsWithAuthoredValues():
-        if primvar.GetTypeName().scalarType in _TEXCOORD2_TYPES:
-            return primvar
-    return None
+    found = st if st and st.HasAuthoredValue() else None
+    if found is None:
+        found = next(
+            (pv for pv in api.GetPrimvarsWithAuthoredValues() if pv.GetTypeName().scalarType in _TEXCOORD2_TYPES), None
+        )
+    if uv_set and uv_set != "st":
+        path = str(mesh.GetPath())
+        instead = f"using {found.GetAttr().GetName()}" if found is not None else "the mesh has no UVs"
+        problems.warn(f"{path}: its material reads UV set primvars:{uv_set}, which it lacks; {instead}", path)
+    return found
 
 
 def _per_corner(
@@ -175,18 +369,32 @@ def _per_corner(
     return None
 
 
-def _smooth_normals(points: np.ndarray, point_of_corner: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    """(N, 3) unit normals per output corner: the area-weighted average of the face normals
-    around the corner's point (the cross product's length is twice the triangle's area)."""
-    p = points[point_of_corner]
-    a, b, c = p[triangles[:, 0]], p[triangles[:, 1]], p[triangles[:, 2]]
-    face = np.cross(b - a, c - a)
-    owners = point_of_corner[triangles].reshape(-1)  # the point of each triangle corner
-    weights = np.repeat(face, 3, axis=0)
+def _smooth_normals(
+    points: np.ndarray, point_of_corner: np.ndarray, triangles: np.ndarray, faces: tuple[np.ndarray, np.ndarray]
+) -> np.ndarray:
+    """(N, 3) unit normals per output corner: the area-weighted average of the normals of the faces
+    around the corner's point. A face's vector is the sum of its triangles' cross products (each
+    twice the triangle's area), so a polygon counts once whatever its triangulation."""
+    p = np.asarray(points, dtype=np.float32)
+    tri_face, corner_face = faces
+    owners = point_of_corner[triangles]  # (M, 3) the point of each triangle corner
+    a = p[owners[:, 0]]
+    area = cross(p[owners[:, 1]] - a, p[owners[:, 2]] - a)
+    n_faces = int(corner_face.max()) + 1
+    face = np.stack([np.bincount(tri_face, area[:, k], n_faces) for k in range(3)], axis=1)
     accumulated = np.stack(
-        [np.bincount(owners, weights=weights[:, k], minlength=len(points)) for k in range(3)], axis=1
+        [np.bincount(point_of_corner, face[corner_face, k], len(p)) for k in range(3)], axis=1
     )
-    length = np.linalg.norm(accumulated, axis=1, keepdims=True)
-    fallback = np.array([0.0, 1.0, 0.0])
-    unit = np.where(length > 1e-30, accumulated / np.where(length > 1e-30, length, 1.0), fallback)
-    return np.asarray(unit[point_of_corner])
+    length = np.sqrt(np.einsum("ij,ij->i", accumulated, accumulated))[:, None]
+    ok = length > 1e-30
+    unit = np.where(ok, accumulated / np.where(ok, length, 1.0), np.array([0.0, 1.0, 0.0]))
+    return np.asarray(unit[point_of_corner], dtype=np.float32)
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise cross product of (N, 3) arrays (several times faster than np.cross on small rows)."""
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape), dtype=np.result_type(a, b))
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out

@@ -156,3 +156,101 @@ def stage_correction(up_axis: str, meters_per_unit: float) -> np.ndarray:
         c[:3, :3] = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])
     c[:3, :3] *= meters_per_unit
     return c
+
+
+@dataclass(frozen=True, slots=True)
+class TRSArrays:
+    """:class:`TRS` of N matrices at once: translation (N, 3), rotation (N, 4) as (w, x, y, z),
+    scale (N, 3), exact (N,) bool, error (N,), all float64."""
+
+    translation: np.ndarray
+    rotation: np.ndarray
+    scale: np.ndarray
+    exact: np.ndarray
+    error: np.ndarray
+
+
+_FLIPS = np.array([[-1.0, 1.0, 1.0], [1.0, -1.0, 1.0], [1.0, 1.0, -1.0]])
+
+
+def decompose_many(m: np.ndarray) -> TRSArrays:
+    """:func:`decompose` of (N, 4, 4) matrices in one vectorised pass (same results, row by row).
+
+    The polar rotations come from one batched SVD; mirrored matrices (negative determinant) try the
+    three single-axis flips and keep the one with the largest rotation trace, as decompose does.
+    """
+    m = np.asarray(m, dtype=np.float64).reshape(-1, 4, 4)
+    n = len(m)
+    a = m[:, :3, :3]
+    translation = m[:, :3, 3].copy()
+    flip = np.ones((n, 3))
+    mirrored = np.flatnonzero(np.linalg.det(a) < 0.0)
+    if len(mirrored):
+        candidates = a[mirrored][:, None, :, :] * _FLIPS[None, :, None, :]  # (k, 3, 3, 3)
+        r = _polar_rotations(candidates.reshape(-1, 3, 3)).reshape(-1, 3, 3, 3)
+        best = np.argmax(np.trace(r, axis1=2, axis2=3), axis=1)  # first of equal traces, like decompose
+        flip[mirrored] = _FLIPS[best]
+    flipped = a * flip[:, None, :]
+    r = _polar_rotations(flipped)
+    s = np.einsum("nji,nji->ni", r, flipped) * flip  # diag(r^T @ flipped), un-flipped
+    recomposed = np.zeros_like(m)
+    recomposed[:, :3, :3] = r * s[:, None, :]
+    recomposed[:, :3, 3] = translation
+    recomposed[:, 3, 3] = 1.0
+    magnitude = np.maximum(1.0, np.abs(m).max(axis=(1, 2)))
+    error = np.abs(recomposed - m).max(axis=(1, 2)) / magnitude
+    return TRSArrays(translation, matrices_to_quats(r), s, error <= TRS_TOLERANCE, error)
+
+
+def _polar_rotations(a: np.ndarray) -> np.ndarray:
+    """(N, 3, 3) proper rotations closest to each of (N, 3, 3) `a` (see _polar_rotation)."""
+    u, _, vt = np.linalg.svd(a)
+    r = u @ vt
+    bad = np.linalg.det(r) < 0.0
+    if bad.any():
+        u[bad, :, -1] *= -1.0
+        r[bad] = u[bad] @ vt[bad]
+    return r
+
+
+def matrices_to_quats(r: np.ndarray) -> np.ndarray:
+    """(N, 4) unit quaternions (w, x, y, z), w >= 0, of (N, 3, 3) proper rotations: Shepperd's
+    method row by row (see matrix_to_quat), each row through the branch matrix_to_quat takes."""
+    m00, m11, m22 = r[:, 0, 0], r[:, 1, 1], r[:, 2, 2]
+    trace = m00 + m11 + m22
+    q = np.empty((len(r), 4))
+    branch = np.where(trace > 0.0, 0, np.where((m00 > m11) & (m00 > m22), 1, np.where(m11 > m22, 2, 3)))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        s0 = np.sqrt(np.maximum(trace + 1.0, 0.0)) * 2.0
+        s1 = np.sqrt(np.maximum(1.0 + m00 - m11 - m22, 0.0)) * 2.0
+        s2 = np.sqrt(np.maximum(1.0 + m11 - m00 - m22, 0.0)) * 2.0
+        s3 = np.sqrt(np.maximum(1.0 + m22 - m00 - m11, 0.0)) * 2.0
+        d21, d12 = r[:, 2, 1] - r[:, 1, 2], r[:, 2, 1] + r[:, 1, 2]
+        d02, d20 = r[:, 0, 2] - r[:, 2, 0], r[:, 0, 2] + r[:, 2, 0]
+        d10, d01 = r[:, 1, 0] - r[:, 0, 1], r[:, 1, 0] + r[:, 0, 1]
+        options = np.stack(
+            [
+                np.stack([0.25 * s0, d21 / s0, d02 / s0, d10 / s0], axis=1),
+                np.stack([d21 / s1, 0.25 * s1, d01 / s1, d20 / s1], axis=1),
+                np.stack([d02 / s2, d01 / s2, 0.25 * s2, d12 / s2], axis=1),
+                np.stack([d10 / s3, d20 / s3, d12 / s3, 0.25 * s3], axis=1),
+            ]
+        )
+    q = options[branch, np.arange(len(r))]
+    norm = np.linalg.norm(q, axis=1, keepdims=True)
+    return np.asarray(q / np.where(q[:, :1] < 0.0, -norm, norm))
+
+
+def compose_many(translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """(N, 4, 4) matrices T @ R @ S of (N, 3) translations, (N, 4) quaternions, (N, 3) scales."""
+    q = np.asarray(rotation, dtype=np.float64)
+    q = q / np.linalg.norm(q, axis=1, keepdims=True)
+    w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+    out = np.zeros((len(q), 4, 4))
+    out[:, 0, 0], out[:, 0, 1], out[:, 0, 2] = 1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)
+    out[:, 1, 0], out[:, 1, 1], out[:, 1, 2] = 2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)
+    out[:, 2, 0], out[:, 2, 1], out[:, 2, 2] = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+    out[:, :3, :3] *= np.asarray(scale, dtype=np.float64)[:, None, :]
+    out[:, :3, 3] = translation
+    out[:, 3, 3] = 1.0
+    return out

@@ -19,6 +19,7 @@ What goes wrong is reported, never raised, and the rest of the scene goes on:
 from __future__ import annotations
 
 import logging
+from collections.abc import Collection
 from dataclasses import dataclass, field
 from operator import itemgetter
 from pathlib import Path
@@ -97,13 +98,15 @@ def scene_folder(scene: str | Path | None) -> Path | None:
 
 
 def plan_scene_scripts(
-    world: World, scene: str | Path | None, *, trust: bool = False, registry: Registry | None = None
+    world: World, scene: str | Path | None, *, trust: bool = False, registry: Registry | None = None,
+    entities: Collection[int] | None = None,
 ) -> ScriptReport:
     """Resolve every ScriptSpec of `world` without attaching anything.
 
     scene: the scene file (or its folder; None: no scene-folder scripts). trust: ``--trust`` (else
     the user's config decides). registry: one built already (for that folder); then its own
-    ``trusted`` decides whether scene-folder scripts load. Imports the classes of scripts that run
+    ``trusted`` decides whether scene-folder scripts load. entities: only these entities' specs
+    (a hot reload's new or changed prims); None: all. Imports the classes of scripts that run
     (built-ins, packages, trusted scene scripts), never those of an untrusted folder.
     """
     folder = scene_folder(scene)
@@ -113,6 +116,8 @@ def plan_scene_scripts(
     report = ScriptReport(registry, decision)
     report.warnings.extend(registry.problems)
     for entity, spec in sorted(world.get_component(ScriptSpec), key=itemgetter(0)):
+        if entities is not None and entity not in entities:
+            continue
         prim = world.path_of(entity)
         for script_id in spec.ids:
             report.uses.append(_resolve(report, prim, entity, script_id, spec, folder))
@@ -133,13 +138,14 @@ def plan_scene_scripts(
 
 
 def attach_scene_scripts(
-    world: World, scene: str | Path | None, *, trust: bool = False, registry: Registry | None = None
+    world: World, scene: str | Path | None, *, trust: bool = False, registry: Registry | None = None,
+    entities: Collection[int] | None = None,
 ) -> ScriptReport:
     """Resolve every ScriptSpec of `world` (see :func:`plan_scene_scripts`) and attach the scripts
     that run to their entities, in the order each prim lists them. Logs the warnings and errors
     (logger ``engine.scripts.scene``) and returns the report. Call it once, after ``load_scene``.
     """
-    report = plan_scene_scripts(world, scene, trust=trust, registry=registry)
+    report = plan_scene_scripts(world, scene, trust=trust, registry=registry, entities=entities)
     for use in report.uses:
         if use.status != RUNS or use.info is None:
             continue

@@ -12,8 +12,14 @@ view of the World is decided (Bevy's extract step):
   the output (USD's CameraUtilFit conform policy; Camera.aspect None: no widening);
 * lights: every DirectionalLight, shining along its world -Z (so toward-light is its world +Z);
 * draws: every visible MeshRenderer with a mesh in ``world.meshes`` (a missing key is skipped, with
-  one warning per key), material ``world.materials[key]`` or the default material;
-* settings: the camera's Lighting and Tonemap components, defaults when absent.
+  one warning per key), material ``world.materials[key]`` or the default material, and per-group
+  materials (``MeshRenderer.materials``; a group without one, or with an unknown key, takes
+  ``material``); every batch of every visible PointInstances, as one instanced draw;
+* environment: the first (lowest entity id) Environment, its radiance color * intensity, turned by
+  its entity's world rotation; with none, the camera's Lighting ambient is a uniform environment;
+* settings: the camera's Lighting and Tonemap components (defaults when absent) and its Shadows,
+  IBL, Sky and MaterialOverride components (None when absent: the effect is off). Without a
+  camera, the frame is the default settings' environment, IBL and sky.
 """
 
 from __future__ import annotations
@@ -23,10 +29,18 @@ import math
 
 import numpy as np
 
-from engine.components.effects import Lighting, Tonemap
-from engine.components.render import DEFAULT_MATERIAL, Camera, DirectionalLight, Material, MeshRenderer
+from engine.components.effects import IBL, Lighting, MaterialOverride, Shadows, Sky, Tonemap
+from engine.components.render import (
+    DEFAULT_MATERIAL,
+    Camera,
+    DirectionalLight,
+    Environment,
+    Material,
+    MeshRenderer,
+    PointInstances,
+)
 from engine.components.transform import Transform
-from engine.render.frame import Draw, FrameData, LightData, perspective
+from engine.render.frame import Draw, EnvironmentData, FrameData, LightData, perspective
 from engine.render.renderer import Renderer
 from engine.world import World
 
@@ -39,6 +53,7 @@ class RenderSystem:
     def __init__(self, renderer: Renderer) -> None:
         self.renderer = renderer
         self._warned_meshes: set[str] = set()
+        self._warned_textures: set[str] = set()
         #: The FrameData of the last process() call (for tools and tests).
         self.last_frame: FrameData | None = None
 
@@ -52,7 +67,9 @@ class RenderSystem:
         """The FrameData for `world` as it stands."""
         camera_entity = self._camera(world)
         if camera_entity is None:
-            return FrameData(mesh_keys=frozenset(world.meshes))
+            return FrameData(
+                environment=self._environment(world), textures=world.textures, mesh_keys=frozenset(world.meshes)
+            )
         camera = world.component(camera_entity, Camera)
         cam_world = rigid(world.transforms.world_matrix(world.component(camera_entity, Transform).row))
         width, height = self.renderer.size
@@ -63,10 +80,17 @@ class RenderSystem:
             camera_position=cam_world[:3, 3].copy(),
             near=camera.near,
             far=camera.far,
+            camera=camera,
             lighting=world.try_component(camera_entity, Lighting) or Lighting(),
             tonemap=world.try_component(camera_entity, Tonemap) or Tonemap(),
+            shadows=world.try_component(camera_entity, Shadows),
+            ibl=world.try_component(camera_entity, IBL),
+            sky=world.try_component(camera_entity, Sky),
+            materials=world.try_component(camera_entity, MaterialOverride),
             lights=self._lights(world),
             draws=self._draws(world),
+            environment=self._environment(world),
+            textures=world.textures,
             mesh_keys=frozenset(world.meshes),
         )
 
@@ -89,8 +113,24 @@ class RenderSystem:
             if length == 0.0 or not np.isfinite(length):
                 continue
             radiance = np.asarray(light.color, dtype=float) * float(light.illuminance)
-            out.append(LightData(direction=z / length, radiance=radiance))
+            out.append(LightData(direction=z / length, radiance=radiance, angle=float(light.angle)))
         return out
+
+    def _environment(self, world: World) -> EnvironmentData | None:
+        found = world.get_components(Environment, Transform)
+        if not found:
+            return None
+        _entity, (env, transform) = min(found, key=lambda item: item[0])
+        radiance = np.asarray(env.color, dtype=float) * float(env.intensity)
+        rotation = rigid(world.transforms.world_matrix(transform.row))[:3, :3]
+        texture = None
+        if env.texture is not None:
+            texture = world.textures.get(env.texture)
+            if texture is None and env.texture not in self._warned_textures:
+                log.warning("no texture %r in world %s: the environment is uniform", env.texture, world.name)
+                self._warned_textures.add(env.texture)
+        key = env.texture if texture is not None else None
+        return EnvironmentData(key=key, texture=texture, radiance=radiance, from_world=rotation.T.copy())
 
     def _draws(self, world: World) -> list[Draw]:
         default = world.materials.get(DEFAULT_MATERIAL) or Material()
@@ -104,15 +144,53 @@ class RenderSystem:
                     log.warning("no mesh %r in world %s: entities using it are not drawn", renderer.mesh, world.name)
                     self._warned_meshes.add(renderer.mesh)
                 continue
+            material = world.materials.get(renderer.material, default)
             out.append(
                 Draw(
                     mesh_key=renderer.mesh,
                     mesh=mesh,
                     world=world.transforms.world_matrix(transform.row),
-                    material=world.materials.get(renderer.material, default),
+                    material=material,
+                    materials=self._group_materials(world, renderer.materials, mesh.groups, material),
+                    double_sided=renderer.double_sided,
                 )
             )
+        for entity, (instancer, transform) in world.get_components(PointInstances, Transform):
+            if not instancer.visible:
+                continue
+            matrix = world.transforms.world_matrix(transform.row)
+            for index, batch in enumerate(instancer.batches):
+                mesh = world.meshes.get(batch.mesh)
+                if mesh is None:
+                    if batch.mesh not in self._warned_meshes:
+                        log.warning("no mesh %r in world %s: instances of it are not drawn", batch.mesh, world.name)
+                        self._warned_meshes.add(batch.mesh)
+                    continue
+                material = world.materials.get(batch.material, default)
+                out.append(
+                    Draw(
+                        mesh_key=batch.mesh,
+                        mesh=mesh,
+                        world=matrix,
+                        material=material,
+                        materials=self._group_materials(world, batch.materials, mesh.groups, material),
+                        double_sided=batch.double_sided,
+                        instances=batch.matrices,
+                        instance_key=f"{entity}:{index}",
+                        instance_version=batch.version,
+                    )
+                )
         return out
+
+    @staticmethod
+    def _group_materials(
+        world: World, keys: list[str] | None, groups: list[tuple[int, int]] | None, fallback: Material
+    ) -> list[Material] | None:
+        """One material per mesh group: `keys[i]` when given and known, else `fallback`."""
+        if groups is None:
+            return None
+        keys = keys or []
+        return [world.materials.get(keys[i], fallback) if i < len(keys) else fallback for i in range(len(groups))]
 
 
 def rigid(m: np.ndarray) -> np.ndarray:

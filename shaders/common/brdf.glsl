@@ -52,19 +52,6 @@ float Fd_Lambert() {
     return 1.0 / PI;
 }
 
-// Directional albedo of the specular lobe integrated against a uniform environment, i.e. the
-// split-sum DFG term f0 * A + B, by an analytic fit in place of a lookup table.
-// Karis 2014, "Physically Based Shading on Mobile" (EnvBRDFApprox), after Lazarov 2013, "Getting
-// More Physical in Call of Duty: Black Ops II". The constants are Karis's fit.
-vec3 env_brdf_approx(vec3 f0, float perceptual_roughness, float NoV) {
-    const vec4 c0 = vec4(-1.0, -0.0275, -0.572, 0.022);
-    const vec4 c1 = vec4(1.0, 0.0425, 1.04, -0.04);
-    vec4 r = perceptual_roughness * c0 + c1;
-    float a004 = min(r.x * r.x, exp2(-9.28 * NoV)) * r.x + r.y;
-    vec2 ab = vec2(-1.04, 1.04) * a004 + r.zw;
-    return f0 * ab.x + ab.y;
-}
-
 // A G-buffer surface ready for shading (linear values).
 struct Surface {
     vec3 diffuse_color;        // albedo * (1 - metallic)
@@ -83,10 +70,12 @@ Surface make_surface(vec3 albedo, float perceptual_roughness, float metallic) {
 }
 
 // Radiance reflected towards V from a directional light of radiance `radiance` arriving along -L:
-//   Lo = (diffuse_color (1 - F) / pi + D V F) * radiance * NoL
+//   Lo = (diffuse_color (1 - F) / pi + D V F * compensation) * radiance * NoL
 // The (1 - F) weight keeps the sum of the lobes below 1 (the energy the specular lobe reflects is
-// not diffused again), as in Karis 2013. Exactly 0 when the light is below the surface (NoL <= 0).
-vec3 shade_directional(Surface s, vec3 N, vec3 V, vec3 L, vec3 radiance) {
+// not diffused again), as in Karis 2013; `compensation` is the multi-scatter energy compensation of
+// the specular lobe (common/ibl.glsl energy_compensation; vec3(1) for none). Exactly 0 when the
+// light is below the surface (NoL <= 0).
+vec3 shade_directional(Surface s, vec3 N, vec3 V, vec3 L, vec3 radiance, vec3 compensation) {
     float NoL = dot(N, L);
     if (NoL <= 0.0) {
         return vec3(0.0);
@@ -100,15 +89,7 @@ vec3 shade_directional(Surface s, vec3 N, vec3 V, vec3 L, vec3 radiance) {
     float NoH = clamp(dot(N, H), 0.0, 1.0);
     float VoH = clamp(dot(V, H), 0.0, 1.0);
     vec3 F = F_Schlick(s.f0, VoH);
-    vec3 specular = D_GGX(NoH, s.a) * V_SmithGGXCorrelated(NoV, NoL, s.a) * F;
+    vec3 specular = D_GGX(NoH, s.a) * V_SmithGGXCorrelated(NoV, NoL, s.a) * F * compensation;
     vec3 diffuse = s.diffuse_color * (vec3(1.0) - F) * Fd_Lambert();
     return (diffuse + specular) * radiance * NoL;
-}
-
-// Radiance reflected towards V from a uniform sky of radiance `sky` (ambient light until IBL lands):
-// diffuse: the irradiance of a uniform sky is pi * sky, so Lambert reflects diffuse_color * sky;
-// specular: sky * env_brdf_approx (the environment's specular integral for a constant environment).
-vec3 shade_uniform_sky(Surface s, vec3 N, vec3 V, vec3 sky) {
-    float NoV = clamp(dot(N, V), 1e-4, 1.0);
-    return sky * (s.diffuse_color + env_brdf_approx(s.f0, s.perceptual_roughness, NoV));
 }

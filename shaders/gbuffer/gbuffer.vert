@@ -1,19 +1,59 @@
 #version 430 core
 // G-buffer pass, vertex stage: object space -> world space -> clip space.
+//
+// Defines (from engine/render/gbuffer.py, per mesh):
+//   HAS_UV        1 when the mesh has texture coordinates (in_uv)
+//   HAS_TANGENT   1 when the mesh has tangents (in_tangent, w = handedness)
+//   INSTANCED     1 for an instanced draw: in_instance is the instance -> entity matrix
+
+#include "common/transforms.glsl"
 
 in vec3 in_position;   // object space, metres
 in vec3 in_normal;     // object space, unit
+#if HAS_UV
+in vec2 in_uv;         // v up, (0, 0) at the bottom left of the texture
+#endif
+#if HAS_TANGENT
+in vec4 in_tangent;    // object space, xyz along +u, w = +-1 (bitangent = w * cross(normal, tangent))
+#endif
+#if INSTANCED
+in mat4 in_instance;   // instance -> entity, one per instance
+#endif
 
-uniform mat4 u_model;              // object -> world
+uniform mat4 u_model;              // object (instanced: entity) -> world
 uniform mat3 u_normal_matrix;      // inverse-transpose of u_model's upper 3x3 (non-uniform scale)
+uniform float u_handedness;        // sign of det(u_model's 3x3): a mirroring matrix flips tangent frames
 uniform mat4 u_view_projection;    // world -> clip
 
 out vec3 v_world_position;
 out vec3 v_world_normal;
+out vec2 v_uv;
+out vec4 v_world_tangent;
 
 void main() {
-    vec4 world = u_model * vec4(in_position, 1.0);
+#if INSTANCED
+    mat4 model = u_model * in_instance;
+    mat3 linear = mat3(model);
+    mat3 normal_matrix = cofactor(linear);   // proportional to the inverse-transpose; normalised later
+    float handedness = sign(determinant(linear));
+#else
+    mat4 model = u_model;
+    mat3 linear = mat3(model);
+    mat3 normal_matrix = u_normal_matrix;
+    float handedness = u_handedness;
+#endif
+    vec4 world = model * vec4(in_position, 1.0);
     v_world_position = world.xyz;
-    v_world_normal = u_normal_matrix * in_normal;
+    v_world_normal = normal_matrix * in_normal;
+#if HAS_UV
+    v_uv = in_uv;
+#else
+    v_uv = vec2(0.0);
+#endif
+#if HAS_TANGENT
+    v_world_tangent = vec4(linear * in_tangent.xyz, in_tangent.w * handedness);
+#else
+    v_world_tangent = vec4(0.0);
+#endif
     gl_Position = u_view_projection * world;
 }

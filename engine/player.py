@@ -1,0 +1,347 @@
+"""`speculum play`: a glfw window on a scene, a fly camera, live toggles, and hot reload.
+
+The window owns the GL context (main thread only, as GL and glfw require). Each loop: glfw events
+fill the App's :class:`~engine.input.Input`, the player's own keys act, ``App.step`` runs the frame
+(hot-reload changes first, then the systems), and the renderer's output is blitted to the window.
+
+Keys (besides the camera's): F1 SSAO, F2 SSR, F3 shadows (each toggles its settings component on
+the camera, where the renderer has that pass), V / shift+V cycle the debug views, F12 screenshot
+(a PNG next to the scene), Esc quits. The window title shows the frame time and each system's share;
+on exit a summary of frame times is logged.
+"""
+
+from __future__ import annotations
+
+import logging
+import statistics
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import glfw
+import moderngl
+
+from engine import imageio
+from engine.app import App
+from engine.components.effects import EFFECTS
+from engine.components.render import Camera
+from engine.input import Input
+from engine.render.renderer import Renderer
+from engine.systems.render import RenderSystem
+
+log = logging.getLogger(__name__)
+
+NO_DISPLAY = (
+    "speculum play needs a display and none could be opened ({reason}). On a machine without a "
+    "screen, run it under a virtual one: `xvfb-run -a speculum play ...`, or render headless with "
+    "`speculum render SCENE -o out.png`."
+)
+
+#: glfw key code -> engine key name (glfw's KEY_* name without KEY_, lowercased; engine/input.py).
+KEY_NAMES: dict[int, str] = {
+    getattr(glfw, name): name[4:].lower() for name in dir(glfw) if name.startswith("KEY_") and name != "KEY_UNKNOWN"
+}
+BUTTON_NAMES = {glfw.MOUSE_BUTTON_LEFT: "left", glfw.MOUSE_BUTTON_RIGHT: "right", glfw.MOUSE_BUTTON_MIDDLE: "middle"}
+
+#: Player key -> the settings component it toggles on the camera.
+TOGGLES = {"f1": "ssao", "f2": "ssr", "f3": "shadows"}
+
+
+class NoDisplayError(RuntimeError):
+    """glfw could not open a window (no X server / Wayland compositor reachable)."""
+
+
+@dataclass(slots=True)
+class PlayOptions:
+    """What `speculum play` was asked for. size: window (width, height) in screen pixels."""
+
+    scene: Path | None = None
+    size: tuple[int, int] = (1280, 720)
+    fullscreen: bool = False
+    vsync: bool = True
+    frames: int | None = None
+    screenshot: Path | None = None
+    camera: str | None = None
+    overrides: list[str] = field(default_factory=list)
+    view: str | None = None
+    trust: bool = False
+    watch: bool = True
+
+
+class Window:
+    """A glfw window with an OpenGL 4.3 core context whose events fill an Input."""
+
+    def __init__(self, size: tuple[int, int], title: str, input_state: Input, *, fullscreen: bool = False,
+                 vsync: bool = True) -> None:
+        errors: list[str] = []
+        glfw.set_error_callback(lambda code, text: errors.append(text.decode() if isinstance(text, bytes) else text))
+        if not glfw.init():
+            raise NoDisplayError(NO_DISPLAY.format(reason="; ".join(errors) or "glfw.init failed"))
+        glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 4)
+        glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
+        glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
+        glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
+        glfw.window_hint(glfw.RESIZABLE, True)
+        monitor = glfw.get_primary_monitor() if fullscreen else None
+        if monitor is not None:
+            mode = glfw.get_video_mode(monitor)
+            size = (mode.size.width, mode.size.height)
+        handle = glfw.create_window(size[0], size[1], title, monitor, None)
+        if not handle:
+            glfw.terminate()
+            raise NoDisplayError(NO_DISPLAY.format(reason="; ".join(errors) or "no window"))
+        self.handle = handle
+        self.input = input_state
+        glfw.make_context_current(handle)
+        glfw.swap_interval(1 if vsync else 0)
+        x, y = glfw.get_cursor_pos(handle)
+        input_state.mouse_position.x, input_state.mouse_position.y = x, y
+        glfw.set_key_callback(handle, self._on_key)
+        glfw.set_mouse_button_callback(handle, self._on_button)
+        glfw.set_cursor_pos_callback(handle, lambda _w, px, py: self.input.move_mouse(px, py))
+        glfw.set_scroll_callback(handle, lambda _w, dx, dy: self.input.scroll_by(dx, dy))
+
+    def _on_key(self, _window: Any, key: int, _scancode: int, action: int, _mods: int) -> None:
+        name = KEY_NAMES.get(key)
+        if name is None:
+            return
+        if action == glfw.PRESS:
+            self.input.press(name)
+        elif action == glfw.RELEASE:
+            self.input.release(name)
+
+    def _on_button(self, _window: Any, button: int, action: int, _mods: int) -> None:
+        name = BUTTON_NAMES.get(button)
+        if name is None:
+            return
+        if action == glfw.PRESS:
+            self.input.press_button(name)
+        elif action == glfw.RELEASE:
+            self.input.release_button(name)
+
+    @property
+    def framebuffer_size(self) -> tuple[int, int]:
+        w, h = glfw.get_framebuffer_size(self.handle)
+        return max(1, w), max(1, h)
+
+    def should_close(self) -> bool:
+        return bool(glfw.window_should_close(self.handle))
+
+    def close(self) -> None:
+        glfw.set_window_should_close(self.handle, True)
+
+    def set_title(self, title: str) -> None:
+        glfw.set_window_title(self.handle, title)
+
+    def poll(self) -> None:
+        glfw.poll_events()
+
+    def swap(self) -> None:
+        glfw.swap_buffers(self.handle)
+
+    def destroy(self) -> None:
+        glfw.destroy_window(self.handle)
+        glfw.terminate()
+
+
+class Player:
+    """One window on one scene: the App, its renderer, the player's keys and hot reload."""
+
+    def __init__(self, options: PlayOptions) -> None:
+        from engine.hotreload import HotReload
+        from engine.session import apply_camera_overrides, open_scene
+
+        self.options = options
+        self.window = Window(options.size, "Speculum", Input(), fullscreen=options.fullscreen,
+                             vsync=options.vsync)
+        try:
+            self.ctx = moderngl.create_context(require=430)
+            world, self.loaded = open_scene(options.scene, options.camera, trust=options.trust)
+            apply_camera_overrides(world, options.overrides, options.view)
+        except Exception:
+            self.window.destroy()
+            raise
+        self.scene_path = Path(self.loaded.root_layer)
+        self.renderer = Renderer(self.ctx, size=self.window.framebuffer_size)
+        self.reload = HotReload()
+        self.app = App(world, render=RenderSystem(self.renderer), reload=self.reload if options.watch else None)
+        self.window.input = self.app.input  # the window's events now feed what the scripts read
+        self._attach_fly_camera()
+        self._present_fbo = self.ctx.framebuffer(color_attachments=[self.renderer.output])
+        self._toggled_off: dict[str, Any] = {}
+        self.frame_times: list[float] = []
+        self.stage_times: dict[str, list[float]] = {}
+        if options.watch:
+            self._watch()
+
+    # -- setup --------------------------------------------------------------------------------
+
+    def _attach_fly_camera(self) -> None:
+        """Give the camera the built-in FlyCamera when it has no script of its own."""
+        from engine.scripts import Scripts, attach
+        from engine.scripts.builtins import FlyCamera
+
+        world = self.app.world
+        camera = world.active_camera
+        if camera is None or not world.has_component(camera, Camera):
+            log.warning("the scene has no camera: nothing to fly")
+            return
+        holder = world.try_component(camera, Scripts)
+        if holder is None or not holder.instances:
+            attach(world, camera, FlyCamera())
+
+    def _watch(self) -> None:
+        from engine.hotreload import watch_scene, watch_scripts, watch_shaders, watch_textures
+        from engine.scene.reconcile import SceneReloader
+        from engine.scripts import attach_scene_scripts
+
+        def attach_new(world: Any, entities: list[int]) -> None:
+            attach_scene_scripts(world, self.scene_path, trust=self.options.trust, entities=entities)
+
+        watch_shaders(self.reload, self.renderer.shaders)
+        self.scene_reloader = SceneReloader(self.app.world, self.loaded, on_scripts=attach_new)
+        watch_scene(self.reload, self.scene_reloader)
+        watch_textures(self.reload, self.app.world)
+        watch_scripts(self.reload, self.app.world, self.scene_path.parent / "scripts")
+        self.reload.start()
+
+    # -- the loop -----------------------------------------------------------------------------
+
+    def run(self) -> int:
+        """Run until the window closes, Esc, or `frames` frames; returns the exit status."""
+        previous = time.perf_counter()
+        frames = 0
+        try:
+            while not self.window.should_close():
+                self.window.poll()
+                self._player_keys()
+                self._follow_window_size()
+                now = time.perf_counter()
+                dt = min(now - previous, 0.25)  # a long stall (a breakpoint, a reload) is not a jump
+                previous = now
+                self.app.step(dt if frames else 1.0 / 60.0)
+                for name, seconds in self.app.timings.items():
+                    self.stage_times.setdefault(name, []).append(seconds)
+                self._present()
+                self.window.swap()
+                self.frame_times.append(time.perf_counter() - now)
+                frames += 1
+                if frames % 15 == 0:
+                    self.window.set_title(self._title())
+                if self.options.frames is not None and frames >= self.options.frames:
+                    break
+            if self.options.screenshot is not None:
+                self.screenshot(self.options.screenshot)
+        finally:
+            self._summary()
+            self.close()
+        return 0
+
+    def _present(self) -> None:
+        """Blit the renderer's sRGB output into the window (same size: _follow_window_size ran)."""
+        self.ctx.copy_framebuffer(self.ctx.screen, self._present_fbo)
+
+    def _follow_window_size(self) -> None:
+        size = self.window.framebuffer_size
+        if size != self.renderer.size:
+            self.renderer.resize(*size)
+            self._present_fbo.release()
+            self._present_fbo = self.ctx.framebuffer(color_attachments=[self.renderer.output])
+
+    # -- keys ---------------------------------------------------------------------------------
+
+    def _player_keys(self) -> None:
+        keys = self.app.input
+        if keys.key_down("escape"):
+            self.window.close()
+        if keys.key_down("f12"):
+            self.screenshot(None)
+        for key, name in TOGGLES.items():
+            if keys.key_down(key):
+                self.toggle(name)
+        if keys.key_down("v"):
+            self.cycle_view(-1 if keys.key("left_shift") or keys.key("right_shift") else 1)
+
+    def toggle(self, name: str) -> bool | None:
+        """Switch effect `name` (its settings component) off or back on for the camera; returns
+        whether it is now on, or None when the engine has no such effect yet."""
+        cls = EFFECTS.get(name)
+        world = self.app.world
+        camera = world.active_camera
+        if cls is None or camera is None:
+            log.info("%s: not available in this build", name)
+            return None
+        current = world.try_component(camera, cls)
+        if current is not None:
+            self._toggled_off[name] = world.remove_component(camera, cls)
+            log.info("%s off", name)
+            return False
+        world.add_component(camera, self._toggled_off.pop(name, None) or cls())
+        log.info("%s on", name)
+        return True
+
+    def cycle_view(self, step: int = 1) -> str:
+        """Next (or previous) debug view; returns its name."""
+        from engine.components.effects import Lighting
+        from engine.render.lighting import VIEWS
+
+        world = self.app.world
+        camera = world.active_camera
+        lighting = world.try_component(camera, Lighting) if camera is not None else None
+        if lighting is None:
+            return ""
+        views = list(VIEWS)
+        index = views.index(lighting.view) if lighting.view in views else 0
+        lighting.view = views[(index + step) % len(views)]
+        log.info("view: %s", lighting.view)
+        return lighting.view
+
+    # -- output -------------------------------------------------------------------------------
+
+    def screenshot(self, path: Path | None) -> Path:
+        """Write the last frame as PNG to `path`, or next to the scene (else the working folder)."""
+        if path is None:
+            stamp = time.strftime("%Y%m%d-%H%M%S")
+            folder = self.scene_path.parent
+            path = folder / f"{self.scene_path.stem}-{stamp}.png"
+            if not _writable(folder):
+                path = Path.cwd() / path.name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        imageio.write_png(path, self.renderer.read_ldr())
+        log.info("screenshot: %s", path)
+        return path
+
+    def _title(self) -> str:
+        recent = self.frame_times[-15:]
+        frame_ms = 1e3 * statistics.median(recent)
+        parts = [f"{name} {1e3 * statistics.median(v[-15:]):.1f}" for name, v in self.stage_times.items()]
+        return f"Speculum - {self.scene_path.name} - {frame_ms:.1f} ms/frame ({', '.join(parts)} ms)"
+
+    def _summary(self) -> None:
+        if not self.frame_times:
+            return
+        ms = sorted(1e3 * t for t in self.frame_times)
+        lines = [f"{len(ms)} frames: median {statistics.median(ms):.1f} ms, "
+                 f"p95 {ms[int(0.95 * (len(ms) - 1))]:.1f} ms, max {ms[-1]:.1f} ms"]
+        for name, values in self.stage_times.items():
+            lines.append(f"  {name}: median {1e3 * statistics.median(values):.2f} ms")
+        log.info("%s", "\n".join(lines))
+
+    def close(self) -> None:
+        self.reload.stop()
+        self.app.close()
+        self._present_fbo.release()
+        self.renderer.release()
+        self.window.destroy()
+
+
+def _writable(folder: Path) -> bool:
+    import os
+
+    return os.access(folder, os.W_OK)
+
+
+def play(options: PlayOptions) -> int:
+    """Open the window and run; raises NoDisplayError (with the xvfb-run hint) when there is no screen."""
+    return Player(options).run()

@@ -1,0 +1,374 @@
+"""Shadow pass (raster): cascaded shadow maps of the brightest directional light.
+
+With the camera's :class:`~engine.components.effects.Shadows` settings, the brightest
+DirectionalLight (Rec. 709 luminance of its radiance) casts shadows. The view frustum from the near
+plane to the shadow distance, ``min(max_distance, far, the farthest corner of what is drawn)``, is
+split into cascades by the practical split scheme (Zhang et al. 2006, "Parallel-Split Shadow Maps
+for Large-scale Virtual Environments": ``lambda * log + (1 - lambda) * uniform``). Each cascade:
+
+* is bounded by the sphere enclosing its slice of the frustum, whose size does not change as the
+  camera turns, and whose centre is snapped to whole shadow-map texels in light space, so that the
+  shadow's edges do not crawl as the camera moves (Valient 2008, "Stable Rendering of Cascaded
+  Shadow Maps", ShaderX6);
+* is an orthographic view along the light whose depth range covers everything drawn between the
+  light and the far side of the sphere (casters outside the camera's view still cast);
+* is rendered, depth only, with every draw whose light-space box meets the tile and reaches the
+  slice's receivers (back faces too: a plane casts from either side), into one tile of a 2 x 2
+  atlas (one tile for one cascade).
+
+When nothing that shapes the atlas changed since the last frame (the settings, the light, the
+cascades' matrices -- which stay put while the camera does, thanks to the snapping -- and every
+draw's mesh, version, matrices and instances), the atlas is kept as it is and nothing is drawn
+(:attr:`ShadowPass.reused`; set :attr:`ShadowPass.cache` False to redraw every frame).
+
+The lighting pass reads :attr:`ShadowPass.maps` (shaders/shadows/lookup.glsl): it picks the first
+cascade holding the pixel, applies the normal-offset and depth biases, and filters with PCF.
+Shadows fade out over the last 10 % of ``max_distance`` when it, not the scene, ends them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import moderngl
+import numpy as np
+
+from engine.components.effects import Shadows
+from engine.render.frame import Draw, FrameData, LightData
+from engine.render.meshes import InstanceCache, MeshCache
+from engine.render.shaders import DefineValue, ShaderLibrary
+from engine.render.uniforms import set_uniform
+
+VERTEX = "shadows/shadow.vert"
+FRAGMENT = "shadows/shadow.frag"
+#: Longest chain of cascades (the atlas has 2 x 2 tiles).
+MAX_CASCADES = 4
+#: Accepted ranges and values of the integer settings.
+RESOLUTION_RANGE = (64, 4096)
+FILTER_SIZES = (1, 3, 5, 7)
+#: Fraction of max_distance over which shadows fade out at its end.
+FADE = 0.1
+#: A view distance beyond any scene: "no fade" (finite, so that the shader's arithmetic stays finite).
+NO_FADE = 1e30
+# Rec. 709 luminance weights (ITU-R BT.709), to pick the brightest light.
+_LUMA = np.array([0.2126, 0.7152, 0.0722])
+
+
+def check(settings: Shadows) -> None:
+    """ValueError naming the field when `settings` is out of range."""
+    if not 1 <= settings.cascades <= MAX_CASCADES:
+        raise ValueError(f"Shadows.cascades must be in [1, {MAX_CASCADES}]; got {settings.cascades}")
+    lo, hi = RESOLUTION_RANGE
+    if not lo <= settings.resolution <= hi:
+        raise ValueError(f"Shadows.resolution must be in [{lo}, {hi}]; got {settings.resolution}")
+    if settings.filter_size not in FILTER_SIZES:
+        sizes = ", ".join(map(str, FILTER_SIZES))
+        raise ValueError(f"Shadows.filter_size must be one of {sizes}; got {settings.filter_size}")
+    if not 0.0 <= settings.split_lambda <= 1.0:
+        raise ValueError(f"Shadows.split_lambda must be in [0, 1]; got {settings.split_lambda}")
+    if settings.max_distance <= 0.0:
+        raise ValueError(f"Shadows.max_distance must be > 0; got {settings.max_distance}")
+
+
+def tiles(cascades: int) -> int:
+    """Tiles per side of the atlas of `cascades` cascades."""
+    return 1 if cascades == 1 else 2
+
+
+def defines(settings: Shadows | None) -> dict[str, DefineValue]:
+    """The shadow #defines the lighting pass is compiled with (SHADOW_CASCADES 0: no shadows)."""
+    if settings is None:
+        return {"SHADOW_CASCADES": 0, "SHADOW_TILES": 1, "FILTER_SIZE": 1}
+    check(settings)
+    return {
+        "SHADOW_CASCADES": settings.cascades,
+        "SHADOW_TILES": tiles(settings.cascades),
+        "FILTER_SIZE": settings.filter_size,
+    }
+
+
+def margin_texels(settings: Shadows) -> float:
+    """Texels kept free around a cascade's bounding sphere: what the normal offset and the filter
+    reach beyond the point (shaders/shadows/lookup.glsl), plus one for the texel snapping."""
+    return float(settings.normal_bias) + float(settings.depth_bias) + settings.filter_size + 2.0
+
+
+def caster(lights: list[LightData]) -> int | None:
+    """Index in `lights` of the light that casts shadows (the brightest; the first of equals), or None."""
+    if not lights:
+        return None
+    luminance = [float(_LUMA @ np.asarray(light.radiance, dtype=float)) for light in lights]
+    return int(np.argmax(luminance))
+
+
+def split_distances(near: float, far: float, cascades: int, blend: float) -> np.ndarray:
+    """(cascades + 1,) view distances bounding the cascades, from `near` to `far` (Zhang 2006)."""
+    i = np.arange(cascades + 1) / cascades
+    log = near * (far / near) ** i
+    uniform = near + (far - near) * i
+    out = blend * log + (1.0 - blend) * uniform
+    out[0], out[-1] = near, far
+    return out
+
+
+def slice_sphere(d0: float, d1: float, tan_x: float, tan_y: float) -> tuple[float, float]:
+    """(distance of the centre along the view axis, radius) of the smallest sphere holding the
+    frustum slice between view distances d0 and d1 (half-angle tangents tan_x, tan_y).
+
+    The centre is where the near and far corners are equally far: with k2 = tan_x^2 + tan_y^2,
+    z = (d0 + d1)(1 + k2) / 2, kept within [d0, d1]. It depends only on the slice's shape, so the
+    sphere neither grows nor shrinks as the camera turns."""
+    k2 = tan_x * tan_x + tan_y * tan_y
+    z = min(max(0.5 * (d0 + d1) * (1.0 + k2), d0), d1)
+    radius = math.sqrt(max((d1 - z) ** 2 + d1 * d1 * k2, (z - d0) ** 2 + d0 * d0 * k2))
+    return z, radius
+
+
+def light_basis(direction: np.ndarray) -> np.ndarray:
+    """(3, 3) rows x, y, z of the light's frame: z toward the light, x and y across it."""
+    z = np.asarray(direction, dtype=float)
+    z = z / np.linalg.norm(z)
+    up = np.array([0.0, 1.0, 0.0]) if abs(z[1]) < 0.99 else np.array([1.0, 0.0, 0.0])
+    x = np.cross(up, z)
+    x /= np.linalg.norm(x)
+    return np.stack([x, np.cross(z, x), z])
+
+
+@dataclass(slots=True)
+class Cascade:
+    """One cascade. to_tile: (4, 4) world -> tile coordinates [0, 1]^3 (depth 0 at the light side).
+    texel: metres per texel. depth_range: metres between depth 0 and 1. center, radius: the
+    bounding sphere in world space (metres). far: view distance where it ends."""
+
+    to_tile: np.ndarray
+    texel: float
+    depth_range: float
+    center: np.ndarray
+    radius: float
+    far: float
+
+
+@dataclass(slots=True, eq=False)
+class ShadowMaps:
+    """What the lighting pass reads. light: index in FrameData.lights of the shadowed light.
+    atlas: the depth atlas (compare mode on). fade: (start, end) view distances of the fade out."""
+
+    light: int
+    atlas: moderngl.Texture
+    settings: Shadows
+    cascades: list[Cascade] = field(default_factory=list)
+    fade: tuple[float, float] = (NO_FADE, NO_FADE)
+
+
+def scene_bounds(draws: list[Draw], meshes: MeshCache, instances: InstanceCache) -> np.ndarray | None:
+    """(2, 3) world box of everything drawn, or None when nothing is."""
+    boxes = [b for draw in draws if (b := draw_bounds(draw, meshes, instances)) is not None]
+    if not boxes:
+        return None
+    stack = np.stack(boxes)
+    return np.stack([stack[:, 0].min(axis=0), stack[:, 1].max(axis=0)])
+
+
+def draw_bounds(draw: Draw, meshes: MeshCache, instances: InstanceCache) -> np.ndarray | None:
+    """(2, 3) world box of one draw (a conservative one for instances), or None when empty."""
+    gpu = meshes.get(draw.mesh_key, draw.mesh)
+    if gpu.count == 0:
+        return None
+    lo, hi = gpu.bounds
+    if draw.instances is None:
+        corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        world = corners @ draw.world.T
+        return np.stack([world[:, :3].min(axis=0), world[:, :3].max(axis=0)])
+    batch = instances.get(draw.instance_key, draw.instances, draw.instance_version)
+    if batch.count == 0:
+        return None
+    reach = batch.max_scale * float(np.abs(np.stack([lo, hi])).max()) * math.sqrt(3.0)
+    origins = np.concatenate([batch.origins, np.ones((batch.count, 1))], axis=1) @ draw.world.T
+    scale = float(np.sqrt((draw.world[:3, :3] ** 2).sum(axis=0)).max())
+    return np.stack([origins[:, :3].min(axis=0) - reach * scale, origins[:, :3].max(axis=0) + reach * scale])
+
+
+def casts_into(box: np.ndarray, to_tile: np.ndarray) -> bool:
+    """Whether a draw with world box `box` (2, 3) can cast into the tile of `to_tile`: its box, in
+    tile coordinates, overlaps the tile across the light and reaches depths <= 1 (not wholly beyond
+    the farthest receiver). Depths < 0 (between the light and the tile's nearest caster) cannot
+    happen: depth 0 is set by the scene's box."""
+    corners = np.array([[x, y, z, 1.0] for x in box[:, 0] for y in box[:, 1] for z in box[:, 2]])
+    tile = corners @ to_tile.T
+    lo, hi = tile[:, :3].min(axis=0), tile[:, :3].max(axis=0)
+    return bool(hi[0] >= 0.0 and lo[0] <= 1.0 and hi[1] >= 0.0 and lo[1] <= 1.0 and lo[2] <= 1.0)
+
+
+class ShadowPass:
+    """Renders the shadow atlas of the frame's shadowed light (nothing without Shadows settings)."""
+
+    def __init__(
+        self, ctx: moderngl.Context, shaders: ShaderLibrary, meshes: MeshCache, instances: InstanceCache
+    ) -> None:
+        self.ctx = ctx
+        self.shaders = shaders
+        self.meshes = meshes
+        self.instances = instances
+        #: This frame's shadow maps, or None when nothing casts shadows.
+        self.maps: ShadowMaps | None = None
+        #: Keep the atlas of the last frame when nothing that shapes it changed.
+        self.cache = True
+        #: Whether this frame kept the last frame's atlas.
+        self.reused = False
+        self._atlas: moderngl.Texture | None = None
+        self._fbo: moderngl.Framebuffer | None = None
+        self._signature: bytes | None = None
+
+    def run(self, frame: FrameData) -> None:
+        self.maps = None
+        self.reused = False
+        settings = frame.shadows
+        index = caster(frame.lights)
+        if settings is None or index is None:
+            self._signature = None
+            return
+        check(settings)
+        bounds = scene_bounds(frame.draws, self.meshes, self.instances)
+        atlas = self._atlas_for(settings)
+        maps = ShadowMaps(index, atlas, settings)
+        self.maps = maps
+        if bounds is not None:
+            maps.cascades, maps.fade = self.fit(frame, frame.lights[index], settings, bounds)
+        signature = self._signature_of(frame, maps)
+        if self.cache and signature == self._signature:
+            self.reused = True
+            return
+        self._signature = signature
+        self._fbo_use()
+        assert self._fbo is not None
+        self._fbo.clear(depth=1.0)
+        if maps.cascades:
+            self._render(frame, maps)
+
+    @staticmethod
+    def _signature_of(frame: FrameData, maps: ShadowMaps) -> bytes:
+        """Bytes that change whenever the atlas would (see the module docstring)."""
+        parts: list[bytes] = [repr((maps.settings, maps.atlas.glo)).encode()]
+        parts += [np.ascontiguousarray(c.to_tile).tobytes() for c in maps.cascades]
+        for draw in frame.draws:
+            parts.append(repr((draw.mesh_key, id(draw.mesh), draw.mesh.version, draw.instance_key,
+                               id(draw.instances), draw.instance_version)).encode())
+            parts.append(np.ascontiguousarray(draw.world).tobytes())
+        return b"|".join(parts)
+
+    def fit(
+        self, frame: FrameData, light: LightData, settings: Shadows, bounds: np.ndarray
+    ) -> tuple[list[Cascade], tuple[float, float]]:
+        """The cascades of `light` for the frame's camera, and the fade range (view distances)."""
+        corners = np.array([[x, y, z] for x in bounds[:, 0] for y in bounds[:, 1] for z in bounds[:, 2]])
+        view_depth = -(np.concatenate([corners, np.ones((8, 1))], axis=1) @ frame.view.T)[:, 2]
+        near = float(frame.near)
+        scene_far = float(view_depth.max())
+        far = min(float(settings.max_distance), float(frame.far), scene_far)
+        fade = (NO_FADE, NO_FADE)
+        if float(settings.max_distance) < min(float(frame.far), scene_far):
+            fade = (far * (1.0 - FADE), far)
+        if far <= near:
+            return [], fade
+        basis = light_basis(light.direction)
+        in_light = corners @ basis.T  # (8, 3) scene corners in light space
+        tan_x, tan_y = 1.0 / frame.projection[0, 0], 1.0 / frame.projection[1, 1]
+        camera = np.linalg.inv(frame.view)
+        forward = -camera[:3, 2] / np.linalg.norm(camera[:3, 2])
+        eye = camera[:3, 3]
+        splits = split_distances(near, far, settings.cascades, float(settings.split_lambda))
+        res = int(settings.resolution)
+        margin = min(margin_texels(settings), res / 4.0)
+        out = []
+        for i in range(settings.cascades):
+            z, sphere = slice_sphere(float(splits[i]), float(splits[i + 1]), tan_x, tan_y)
+            sphere = math.ceil(sphere * 16.0) / 16.0  # quantised: the texel size stays put as the camera moves
+            radius = sphere / (1.0 - 2.0 * margin / res)  # the tile's half edge: the sphere and the margin
+            center = eye + forward * z
+            texel = 2.0 * radius / res
+            c = basis @ center
+            c[:2] = np.floor(c[:2] / texel) * texel  # snap to whole texels in light space
+            # Depth 0: the drawn point nearest the light (every caster); 1: the farthest receiver.
+            top = float(in_light[:, 2].max()) + texel
+            bottom = min(max(float(in_light[:, 2].min()), c[2] - radius) - texel, top - texel)
+            depth_range = top - bottom
+            to_tile = np.eye(4)
+            to_tile[0, :3] = basis[0] / (2.0 * radius)
+            to_tile[0, 3] = 0.5 - c[0] / (2.0 * radius)
+            to_tile[1, :3] = basis[1] / (2.0 * radius)
+            to_tile[1, 3] = 0.5 - c[1] / (2.0 * radius)
+            to_tile[2, :3] = -basis[2] / depth_range
+            to_tile[2, 3] = top / depth_range
+            world_center = basis.T @ c
+            out.append(Cascade(to_tile, texel, depth_range, world_center, radius, float(splits[i + 1])))
+        return out, fade
+
+    def _atlas_for(self, settings: Shadows) -> moderngl.Texture:
+        edge = settings.resolution * tiles(settings.cascades)
+        if self._atlas is None or self._atlas.size != (edge, edge):
+            self._release_atlas()
+            atlas = self.ctx.depth_texture((edge, edge))
+            atlas.compare_func = "<="
+            atlas.filter = (moderngl.LINEAR, moderngl.LINEAR)
+            atlas.repeat_x = False
+            atlas.repeat_y = False
+            self._atlas = atlas
+            self._fbo = self.ctx.framebuffer(depth_attachment=atlas)
+        return self._atlas
+
+    def _fbo_use(self) -> None:
+        assert self._fbo is not None
+        self._fbo.use()
+        self.ctx.viewport = (0, 0, *self._fbo.size)
+
+    def _render(self, frame: FrameData, maps: ShadowMaps) -> None:
+        ctx = self.ctx
+        settings = maps.settings
+        res = settings.resolution
+        n = tiles(settings.cascades)
+        to_clip = np.diag([2.0, 2.0, 2.0, 1.0])
+        to_clip[:3, 3] = -1.0
+        boxes = [draw_bounds(draw, self.meshes, self.instances) for draw in frame.draws]
+        ctx.enable_only(moderngl.DEPTH_TEST)
+        ctx.depth_func = "<="
+        try:
+            for i, cascade in enumerate(maps.cascades):
+                ctx.viewport = ((i % n) * res, (i // n) * res, res, res)
+                projection = to_clip @ cascade.to_tile
+                for draw, box in zip(frame.draws, boxes, strict=True):
+                    if box is not None and casts_into(box, cascade.to_tile):
+                        self._draw(draw, projection)
+        finally:
+            ctx.enable_only(moderngl.NOTHING)
+            ctx.depth_func = "<"
+
+    def _draw(self, draw: Draw, projection: np.ndarray) -> None:
+        gpu = self.meshes.get(draw.mesh_key, draw.mesh)
+        if gpu.count == 0 or abs(float(np.linalg.det(draw.world[:3, :3]))) < 1e-30:
+            return
+        instanced = draw.instances is not None
+        program = self.shaders.program(VERTEX, FRAGMENT, {"INSTANCED": instanced})
+        set_uniform(program, "u_light_projection", projection)
+        set_uniform(program, "u_model", draw.world)
+        if not instanced:
+            gpu.vertex_array(self.ctx, program).render(moderngl.TRIANGLES, vertices=gpu.count)
+            return
+        assert draw.instances is not None
+        batch = self.instances.get(draw.instance_key, draw.instances, draw.instance_version)
+        for buffer, count in ((batch.buffer, batch.positive), (batch.mirrored, batch.count - batch.positive)):
+            if buffer is not None and count > 0:
+                vao = gpu.vertex_array(self.ctx, program, buffer)
+                vao.render(moderngl.TRIANGLES, vertices=gpu.count, instances=count)
+
+    def _release_atlas(self) -> None:
+        if self._fbo is not None:
+            self._fbo.release()
+            self._fbo = None
+        if self._atlas is not None:
+            self._atlas.release()
+            self._atlas = None
+
+    def release(self) -> None:
+        self._release_atlas()
+        self.maps = None

@@ -1,0 +1,92 @@
+"""Sky pass (raster): the environment as the background, where the G-buffer holds nothing.
+
+One screen-covering triangle on the far plane, depth-tested (LEQUAL, no writes) against the
+G-buffer's depth, so the fragment shader runs only for the pixels where nothing was drawn (a
+compute pass reads the depth of every pixel to find them: 24.5 ms against 16.6 ms on the
+shaderballs at 1280x720 on llvmpipe). It reads level ``Sky.blur * (levels - 1)`` of the IBL pass's
+prefiltered cube (level 0 is the environment itself, at ``IBL.specular_size`` texels a face),
+turned and scaled like the light it gives (EnvironmentData.from_world, radiance), and writes the
+lighting pass's HDR target.
+Runs only for the views that show the sky (lighting.SKY_VIEWS) and when the camera has Sky
+settings; elsewhere sky pixels stay black.
+"""
+
+from __future__ import annotations
+
+import moderngl
+import numpy as np
+
+from engine.render import gbuffer, lighting
+from engine.render.frame import FrameData
+from engine.render.ibl import IBLPass
+from engine.render.shaders import ShaderLibrary
+from engine.render.targets import Targets
+from engine.render.uniforms import set_uniform
+
+VERTEX = "sky/sky.vert"
+FRAGMENT = "sky/sky.frag"
+
+
+class SkyPass:
+    """Writes the environment into the HDR target's sky pixels."""
+
+    def __init__(self, ctx: moderngl.Context, shaders: ShaderLibrary, targets: Targets, ibl: IBLPass) -> None:
+        self.ctx = ctx
+        self.shaders = shaders
+        self.targets = targets
+        self.ibl = ibl
+        self._fbo: moderngl.Framebuffer | None = None
+        self._fbo_generation = -1
+        self._vao: moderngl.VertexArray | None = None
+        self._vao_program: moderngl.Program | None = None
+
+    def framebuffer(self) -> moderngl.Framebuffer:
+        """The HDR target with the G-buffer's depth (rebuilt after a resize)."""
+        if self._fbo is None or self._fbo_generation != self.targets.generation:
+            if self._fbo is not None:
+                self._fbo.release()
+            t = self.targets
+            self._fbo = self.ctx.framebuffer(color_attachments=[t[lighting.HDR]], depth_attachment=t[gbuffer.DEPTH])
+            self._fbo.depth_mask = False  # tests against the G-buffer's depth, never writes it
+            self._fbo_generation = t.generation
+        return self._fbo
+
+    def run(self, frame: FrameData) -> None:
+        settings = frame.sky
+        maps = self.ibl.maps
+        if settings is None or maps is None or frame.lighting.view not in lighting.SKY_VIEWS:
+            return
+        if not 0.0 <= settings.blur <= 1.0:
+            raise ValueError(f"Sky.blur must be in [0, 1]; got {settings.blur}")
+        program = self.shaders.program(VERTEX, FRAGMENT)
+        ctx = self.ctx
+        fbo = self.framebuffer()
+        fbo.use()
+        ctx.viewport = (0, 0, *self.targets.size)
+        maps.prefiltered.use(0)
+        set_uniform(program, "u_prefiltered", 0)
+        env = frame.uniform_environment()
+        set_uniform(program, "u_inverse_view_projection", np.linalg.inv(frame.view_projection))
+        set_uniform(program, "u_camera_position", tuple(float(c) for c in frame.camera_position))
+        set_uniform(program, "u_env_from_world", np.asarray(env.from_world, dtype=float))
+        set_uniform(program, "u_env_radiance", tuple(float(c) for c in env.radiance))
+        set_uniform(program, "u_lod", float(settings.blur) * (maps.levels - 1))
+        if self._vao is None or self._vao_program is not program:
+            if self._vao is not None:
+                self._vao.release()
+            self._vao = ctx.vertex_array(program, [])
+            self._vao_program = program
+        ctx.enable_only(moderngl.DEPTH_TEST)
+        ctx.depth_func = "<="
+        try:
+            self._vao.render(moderngl.TRIANGLES, vertices=3)
+        finally:
+            ctx.depth_func = "<"
+            ctx.enable_only(moderngl.NOTHING)
+
+    def release(self) -> None:
+        for obj in (self._vao, self._fbo):
+            if obj is not None:
+                obj.release()
+        self._vao = None
+        self._fbo = None

@@ -1,0 +1,273 @@
+"""One prim -> its components: the per-prim step of loading, with the caches a load shares.
+
+:class:`Converter` holds what a whole load shares (decoded textures, materials read, meshes read,
+warnings already given) and turns one prim into the components its entity carries
+(:meth:`Converter.components`). It does not walk the stage, make entities or handle transforms:
+engine/scene/load.py does, and the hot-reload reconcile step can call the same method for the prims
+that changed.
+
+Per prim type:
+
+- Mesh and the implicit surfaces (Sphere, Cube, Cylinder, Cone, Capsule, Plane) -> MeshRenderer.
+  The mesh key is the prim path, or for a prim inside an instance (an instance proxy) the path of
+  the prim in its prototype (``/__Prototype_1/Geom``), so every instance names one MeshData and the
+  GPU uploads it once. The material key is the bound material's path (the same rule for a
+  material inside an instance; its UsdPreviewSurface read once per key), else the gprim's
+  ``displayColor`` attribute path, else DEFAULT_MATERIAL.
+  GeomSubsets of the ``materialBind`` family give MeshData.groups and MeshRenderer.materials.
+- Camera -> Camera plus the default effect settings with the prim's ``engine:`` overrides.
+- DistantLight -> DirectionalLight; DomeLight -> Environment; other lights warn (engine/scene/lights.py).
+- PointInstancer -> PointInstances (engine/scene/instancing.py); its prototypes are not entities.
+- Any prim with ``engine:scripts`` -> ScriptSpec (engine/scene/engine_data.py).
+- Other gprims (Points, BasisCurves, NurbsPatch...): one warning per type, no component.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from pxr import UsdGeom, UsdLux, UsdShade
+
+from engine.components.render import DEFAULT_MATERIAL, MeshRenderer
+from engine.scene import lights, primitives
+from engine.scene.camera import read_camera
+from engine.scene.engine_data import read_engine_data
+from engine.scene.instancing import point_instances
+from engine.scene.material import MaterialInfo, bound_material, display_color_material, read_material
+from engine.scene.mesh import MeshRead, read_mesh
+from engine.scene.problems import Problems
+from engine.scene.textures import Textures
+from engine.world import World
+
+
+@dataclass(slots=True)
+class PrimResult:
+    """What one prim becomes: its components, and whether the walk skips its children
+    (a PointInstancer's prototypes are drawn through it, not as entities)."""
+
+    components: list[Any] = field(default_factory=list)
+    prune: bool = False
+
+
+class Converter:
+    """Turns prims of `stage` into components for `world` (see the module docstring)."""
+
+    def __init__(
+        self, stage: Any, world: World, time: Any, up_axis: str, meters_per_unit: float, problems: Problems
+    ) -> None:
+        self.stage = stage
+        self.world = world
+        self.time = time
+        self.up_axis = up_axis
+        self.meters_per_unit = meters_per_unit
+        self.problems = problems
+        self.textures = Textures(world, problems)
+        #: material prim path -> what was read (None: no UsdPreviewSurface, displayColor instead)
+        self.materials: dict[str, MaterialInfo | None] = {}
+        #: mesh key -> what was read (None: not drawable, warned)
+        self.meshes: dict[str, MeshRead | None] = {}
+        #: prim paths of the cameras converted, in order
+        self.cameras: list[str] = []
+
+    # -- dispatch -----------------------------------------------------------------------------------
+
+    def components(self, prim: Any, visible: bool | None = None) -> PrimResult:
+        """The components of `prim`'s entity (its Prim and Transform are the caller's).
+
+        `visible`: the prim's inherited visibility when the caller tracks it, else it is computed.
+        """
+        path = str(prim.GetPath())
+        if visible is None:
+            visible = UsdGeom.Imageable(prim).ComputeVisibility(self.time) != UsdGeom.Tokens.invisible
+        result = PrimResult()
+        is_camera = prim.IsA(UsdGeom.Camera)
+        if prim.IsA(UsdGeom.Mesh) or primitives.is_primitive(prim):
+            renderer = self.mesh_renderer(prim, visible)
+            if renderer is not None:
+                result.components.append(renderer)
+        elif is_camera:
+            self.cameras.append(path)
+            result.components.append(read_camera(prim, self.time, self.meters_per_unit, self.problems))
+        elif prim.IsA(UsdGeom.PointInstancer):
+            result.components.append(point_instances(self, prim, visible))
+            result.prune = True
+        elif prim.IsA(UsdLux.DistantLight):
+            if visible:
+                result.components.append(lights.distant_light(prim, self.time, self.problems))
+            else:
+                self.problems.skip(path, "invisible light")
+        elif lights.is_dome(prim):
+            if visible:
+                result.components.append(lights.dome_light(prim, self.time, self.textures, self.problems))
+            else:
+                self.problems.skip(path, "invisible light")
+        elif prim.HasAPI(UsdLux.LightAPI):
+            lights.other_light(prim, self.problems)
+            self.problems.skip(path, f"{prim.GetTypeName() or 'LightAPI'} light not supported")
+        elif prim.IsA(UsdGeom.Gprim):
+            self.unsupported_gprim(prim, "the entity has no mesh")
+        effects, scripts = read_engine_data(prim, self.time, is_camera, self.problems)
+        result.components.extend(effects)
+        if scripts is not None:
+            result.components.append(scripts)
+        return result
+
+    def unsupported_gprim(self, prim: Any, outcome: str) -> None:
+        """One warning per gprim type that is not drawn (Points, BasisCurves, NurbsPatch...)."""
+        path, type_name = str(prim.GetPath()), str(prim.GetTypeName())
+        self.problems.once(
+            ("gprim", type_name),
+            f"{path}: {type_name} prims are not drawn yet (Mesh and the implicit surfaces are); "
+            f"{outcome} (this is the first one)",
+            path,
+            f"{type_name} prims",
+        )
+        self.problems.skip(path, f"{type_name} not drawn")
+
+    # -- meshes -------------------------------------------------------------------------------------
+
+    def mesh_renderer(self, prim: Any, visible: bool) -> MeshRenderer | None:
+        """The MeshRenderer of a Mesh or implicit-surface prim, reading its mesh once per key."""
+        key = asset_key(prim)
+        material, uv_set = self.material_of(prim)
+        subsets = material_subsets(prim, self.time) if prim.IsA(UsdGeom.Mesh) else []
+        read = self.read(prim, key, uv_set, subsets)
+        if read is None:
+            self.problems.skip(str(prim.GetPath()), "mesh not drawable")
+            return None
+        materials = None
+        if read.data.groups is not None:
+            materials = [self.subset_material(prim, subset) for subset, _ in subsets]
+            if read.rest_group:
+                materials.append(material)
+        double_sided = bool(UsdGeom.Gprim(prim).GetDoubleSidedAttr().Get(self.time))
+        return MeshRenderer(
+            mesh=key, material=material, visible=visible, materials=materials, double_sided=double_sided
+        )
+
+    def read(self, prim: Any, key: str, uv_set: str | None, subsets: list[tuple[Any, np.ndarray]]) -> MeshRead | None:
+        """The mesh under `key`, converted the first time it is asked for."""
+        if key in self.meshes:
+            return self.meshes[key]
+        source = prim.GetPrimInPrototype() if prim.IsInstanceProxy() else prim
+        read: MeshRead | None
+        if source.IsA(UsdGeom.Mesh):
+            read = read_mesh(UsdGeom.Mesh(source), self.time, self.problems, uv_set, [f for _, f in subsets] or None)
+            if read is not None and read.scheme != "none":
+                self.problems.once(
+                    ("subdivision", read.scheme),
+                    f"{prim.GetPath()}: subdivisionScheme = {read.scheme!r}: subdivision surfaces are drawn as "
+                    "their control cage (this is the first such mesh)",
+                    str(prim.GetPath()),
+                    f"subdivision {read.scheme}",
+                )
+        else:
+            data = primitives.tessellate(source, self.time)
+            read = MeshRead(data, "none", False) if len(data.indices) else None
+            if read is None:
+                path = str(prim.GetPath())
+                self.problems.warn(f"{path}: {prim.GetTypeName()} of size zero; not drawn", path)
+        self.meshes[key] = read
+        if read is not None:
+            self.world.meshes[key] = read.data
+        return read
+
+    # -- materials ----------------------------------------------------------------------------------
+
+    def material_of(self, prim: Any) -> tuple[str, str | None]:
+        """(material key, UV set its textures read or None) for gprim `prim`."""
+        material = bound_material(prim)
+        if material is not None:
+            info = self.material_info(material)
+            if info is not None:
+                return asset_key(material.GetPrim()), info.uv_sets[0] if info.uv_sets else None
+        else:
+            self._check_binding(prim)
+        from_color = display_color_material(prim, self.time, self.problems)
+        if from_color is None:
+            return DEFAULT_MATERIAL, None
+        key, value = from_color
+        self.world.materials[key] = value
+        return key, None
+
+    def material_info(self, material: Any) -> MaterialInfo | None:
+        """What UsdShade.Material `material` reads as, read once per key (see asset_key)."""
+        key = asset_key(material.GetPrim())
+        if key not in self.materials:
+            info = read_material(material, self.time, self.textures, self.problems)
+            self.materials[key] = info
+            if info is not None:
+                self.world.materials[key] = info.material
+                if len(info.uv_sets) > 1:
+                    self.problems.warn(
+                        f"{key}: textures read several UV sets ({', '.join(info.uv_sets)}); only one per mesh is "
+                        f"supported, using {info.uv_sets[0]}",
+                        key,
+                        "several UV sets",
+                    )
+        return self.materials[key]
+
+    def _check_binding(self, prim: Any) -> None:
+        """Warn (once per target) when the prim's material:binding names no Material: most often a
+        MaterialX document (.mtlx) that this usd-core cannot read, so the Material never composed."""
+        for target in UsdShade.MaterialBindingAPI(prim).GetDirectBindingRel().GetTargets():
+            target_prim = self.stage.GetPrimAtPath(target)
+            if target_prim and target_prim.IsA(UsdShade.Material):
+                continue
+            mtlx = _mtlx_reference(self.stage, target)
+            if mtlx:
+                self.problems.once(
+                    ("binding", mtlx),
+                    f"{prim.GetPath()}.material:binding targets {target}, a MaterialX-only material from {mtlx}, "
+                    "which this USD cannot read; using displayColor (the first binding into that document)",
+                    str(prim.GetPath()),
+                    "MaterialX material",
+                )
+            else:
+                self.problems.once(
+                    ("binding", str(target)),
+                    f"{prim.GetPath()}.material:binding targets {target}, which is not a Material; using displayColor",
+                    str(prim.GetPath()),
+                    "missing material",
+                )
+
+    def subset_material(self, prim: Any, subset: Any) -> str:
+        """Material key of one GeomSubset: its bound material, else the mesh's own."""
+        material = bound_material(subset.GetPrim())
+        if material is not None and self.material_info(material) is not None:
+            return asset_key(material.GetPrim())
+        return self.material_of(prim)[0]
+
+
+def asset_key(prim: Any) -> str:
+    """World.meshes / World.materials key of a gprim or material: its path, or for an instance proxy
+    its path in its prototype, which every instance of the prototype shares."""
+    if prim.IsInstanceProxy():
+        return str(prim.GetPrimInPrototype().GetPath())
+    return str(prim.GetPath())
+
+
+def material_subsets(prim: Any, time: Any) -> list[tuple[Any, np.ndarray]]:
+    """(UsdGeom.Subset, face indices) of the mesh's ``materialBind`` family of face subsets."""
+    out = []
+    for subset in UsdShade.MaterialBindingAPI(prim).GetMaterialBindSubsets():
+        if subset.GetElementTypeAttr().Get(time) != UsdGeom.Tokens.face:
+            continue
+        indices = subset.GetIndicesAttr().Get(time)
+        out.append((subset, np.asarray(indices if indices is not None else [], dtype=np.int64)))
+    return out
+
+
+def _mtlx_reference(stage: Any, path: Any) -> str | None:
+    """The .mtlx file an ancestor of `path` references (the prim that would hold the material), or None."""
+    for ancestor in path.GetPrefixes()[::-1]:
+        prim = stage.GetPrimAtPath(ancestor)
+        if not prim:
+            continue
+        for spec in prim.GetPrimStack():
+            for ref in spec.referenceList.GetAddedOrExplicitItems():
+                if str(ref.assetPath).lower().endswith(".mtlx"):
+                    return str(ref.assetPath)
+    return None

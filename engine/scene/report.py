@@ -1,0 +1,147 @@
+"""`speculum check`: what the engine made of a scene, what it skipped and why, as plain text.
+
+:func:`build_report` counts what a load put in the World (entities, drawn meshes, instanced
+draws, materials, lights, cameras, textures, scripts) and gathers what LoadedScene recorded
+(skipped prims with their reason, warnings, errors, unsupported features). :meth:`SceneReport.text`
+formats it; :attr:`SceneReport.exit_status` is 1 when the load met an error (an unreadable file, a
+USD error), else 0. tools/conformance.py uses the same report for docs/conformance.md.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from engine.components.render import (
+    DEFAULT_MATERIAL,
+    Camera,
+    DirectionalLight,
+    Environment,
+    MeshRenderer,
+    PointInstances,
+)
+from engine.components.scene import ScriptSpec
+from engine.scene.load import DEFAULT_CAMERA, LoadedScene
+from engine.scene.problems import ERROR, Problem
+from engine.world import World
+
+#: How many example prim paths a report line lists.
+EXAMPLES = 3
+
+
+@dataclass(slots=True)
+class SceneReport:
+    """Counts and findings of one loaded scene (see the module docstring)."""
+
+    scene: Path
+    entities: int = 0
+    mesh_renderers: int = 0
+    hidden_meshes: int = 0
+    distinct_meshes: int = 0
+    triangles: int = 0
+    instancers: int = 0
+    instance_batches: int = 0
+    instances: int = 0
+    materials: int = 0
+    textured_materials: int = 0
+    textures: int = 0
+    missing_textures: list[str] = field(default_factory=list)
+    cameras: list[str] = field(default_factory=list)
+    active_camera: str | None = None
+    distant_lights: int = 0
+    environments: list[str] = field(default_factory=list)
+    scripts: Counter[str] = field(default_factory=Counter)
+    skipped: list[tuple[str, str]] = field(default_factory=list)
+    problems: list[Problem] = field(default_factory=list)
+
+    @property
+    def errors(self) -> list[Problem]:
+        return [p for p in self.problems if p.severity == ERROR]
+
+    @property
+    def warnings(self) -> list[Problem]:
+        return [p for p in self.problems if p.severity != ERROR]
+
+    @property
+    def unsupported(self) -> list[str]:
+        """The distinct unsupported features met, in the order first met."""
+        return list(dict.fromkeys(p.feature for p in self.problems if p.feature))
+
+    @property
+    def exit_status(self) -> int:
+        return 1 if self.errors else 0
+
+    def text(self) -> str:
+        """The report as ``speculum check`` prints it."""
+        scripts = ", ".join(f"{name} x{count}" for name, count in sorted(self.scripts.items())) or "none"
+        cameras = ", ".join(self.cameras) or "none"
+        lines = [
+            f"scene: {self.scene}",
+            f"entities: {self.entities}",
+            f"meshes: {self.mesh_renderers} ({self.distinct_meshes} distinct, {self.triangles:,} triangles"
+            + (f", {self.hidden_meshes} invisible" if self.hidden_meshes else "")
+            + ")",
+            f"instancers: {self.instancers} ({self.instance_batches} instanced draws, {self.instances:,} instances)",
+            f"materials: {self.materials} ({self.textured_materials} textured)",
+            f"textures: {self.textures} files"
+            + (f" ({len(self.missing_textures)} missing or unreadable: {_some(self.missing_textures)})"
+               if self.missing_textures else ""),
+            f"cameras: {len(self.cameras)} ({cameras}); active: {self.active_camera or 'none'}"
+            + (" (made to frame the scene)" if self.active_camera == DEFAULT_CAMERA else ""),
+            f"distant lights: {self.distant_lights}",
+            f"environment: {', '.join(self.environments) or 'none'}",
+            f"scripts: {scripts}",
+        ]
+        if self.skipped:
+            reasons: dict[str, list[str]] = {}
+            for path, why in self.skipped:
+                reasons.setdefault(why, []).append(path)
+            lines.append(f"skipped: {len(self.skipped)}")
+            lines += [f"  {why}: {len(paths)} ({_some(paths)})" for why, paths in reasons.items()]
+        if self.unsupported:
+            lines.append(f"unsupported: {', '.join(self.unsupported)}")
+        lines.append(f"warnings: {len(self.warnings)}")
+        lines += [f"  {p.message}" for p in self.warnings]
+        lines.append(f"errors: {len(self.errors)}")
+        lines += [f"  {p.message}" for p in self.errors]
+        return "\n".join(lines)
+
+
+def _some(items: list[str]) -> str:
+    shown = ", ".join(items[:EXAMPLES])
+    return shown + (", ..." if len(items) > EXAMPLES else "")
+
+
+def build_report(world: World, loaded: LoadedScene) -> SceneReport:
+    """The SceneReport of `world` just after `loaded` filled it."""
+    report = SceneReport(scene=loaded.root_layer, entities=len(world))
+    used: set[str] = set()
+    for _, renderer in world.get_component(MeshRenderer):
+        report.mesh_renderers += 1
+        report.hidden_meshes += not renderer.visible
+        used.add(renderer.mesh)
+    for _, instances in world.get_component(PointInstances):
+        report.instancers += 1
+        for batch in instances.batches:
+            report.instance_batches += 1
+            report.instances += len(batch.matrices)
+            used.add(batch.mesh)
+    report.distinct_meshes = len(used)
+    report.triangles = sum(len(world.meshes[key].indices) for key in used if key in world.meshes)
+    named = [m for key, m in world.materials.items() if key != DEFAULT_MATERIAL]
+    report.materials = len(named)
+    report.textured_materials = sum(1 for m in named if m.textures)
+    report.textures = len([key for key in world.textures if not key.endswith("#linear")])
+    report.missing_textures = [str(f) for f in loaded.failed_textures]
+    report.cameras = [world.path_of(e) for e, _ in world.get_component(Camera)]
+    report.active_camera = loaded.camera
+    report.distant_lights = len(world.get_component(DirectionalLight))
+    for entity, environment in world.get_component(Environment):
+        what = "textured" if environment.texture else f"colour {tuple(round(c, 3) for c in environment.color)}"
+        report.environments.append(f"{world.path_of(entity)} ({what}, intensity {environment.intensity:g})")
+    for _, spec in world.get_component(ScriptSpec):
+        report.scripts.update(spec.ids)
+    report.skipped = list(loaded.skipped)
+    report.problems = list(loaded.problems)
+    return report

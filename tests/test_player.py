@@ -1,0 +1,52 @@
+"""`speculum play` in a real glfw window under Xvfb: it runs, quits, and shows what render shows."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+from test_cli import write_scene
+
+XVFB_RUN = shutil.which("xvfb-run")
+pytestmark = pytest.mark.skipif(XVFB_RUN is None, reason="xvfb-run is not installed (tools/setup.sh installs xvfb)")
+SPECULUM = [sys.executable, "-m", "engine.cli"]
+
+
+def run_player(*args: str, timeout: float = 240) -> subprocess.CompletedProcess[str]:
+    assert XVFB_RUN is not None
+    return subprocess.run(
+        [XVFB_RUN, "-a", "-s", "-screen 0 640x480x24", *SPECULUM, "play", *args],
+        capture_output=True, text=True, timeout=timeout,
+    )
+
+
+def test_player_runs_30_frames_and_matches_render(tmp_path: Path) -> None:
+    scene = write_scene(tmp_path / "cube.usda")
+    shot = tmp_path / "play.png"
+    result = run_player(str(scene), "--size", "96x64", "--frames", "30", "--screenshot", str(shot), "--no-vsync")
+    assert result.returncode == 0, result.stderr
+    assert "30 frames" in result.stderr  # the exit summary
+    rendered = tmp_path / "render.png"
+    subprocess.run([*SPECULUM, "render", str(scene), "-o", str(rendered), "--size", "96x64", "--frames", "30"],
+                   check=True, capture_output=True, timeout=240)
+    a = np.asarray(Image.open(shot).convert("RGB")).astype(float)
+    b = np.asarray(Image.open(rendered).convert("RGB")).astype(float)
+    assert a.shape == b.shape == (64, 96, 3)
+    # The golden tolerance of tests/test_golden.py: mean abs error <= 0.5/255 (here in 8-bit units).
+    assert np.abs(a - b).mean() <= 0.5, np.abs(a - b).mean()
+    assert a.std() > 5  # something was drawn
+
+
+def test_without_a_display_one_clear_message(tmp_path: Path) -> None:
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    result = subprocess.run([*SPECULUM, "play", "--frames", "1"], capture_output=True, text=True, env=env,
+                            timeout=120)
+    assert result.returncode == 2
+    assert "xvfb-run" in result.stderr and "speculum render" in result.stderr
+    assert "Traceback" not in result.stderr

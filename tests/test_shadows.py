@@ -1,0 +1,211 @@
+"""Cascaded shadow maps on real GL (llvmpipe), on tiny frames, against ray casting in numpy.
+
+A pixel of the floor is in shadow when the ray from it toward the sun hits the box: an exact slab
+test per pixel, from the world position the depth buffer gives. Pixels within a filter radius of
+the analytic shadow's edge are left out (PCF blurs them by design); every other pixel must agree.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+
+import moderngl
+import numpy as np
+import pytest
+from render_helpers import add_sun, camera_world, light_toward, render_world
+
+from engine import geometry
+from engine.components import Camera, Lighting, Material, MeshRenderer
+from engine.components.effects import Shadows
+from engine.render import shadows
+from engine.render.renderer import Renderer
+from engine.render.shaders import ShaderLibrary
+from engine.systems.render import RenderSystem
+from engine.world import World
+
+SIZE = (96, 96)
+SUN = np.array([1.0, 0.8, 0.3])  # toward the sun: elevation about 37 degrees
+BOX_MIN = np.array([-0.5, 0.0, -0.5])
+BOX_MAX = np.array([0.5, 1.2, 0.5])
+
+
+@pytest.fixture(scope="module")
+def shaders(gl_ctx: moderngl.Context) -> Iterator[ShaderLibrary]:
+    library = ShaderLibrary(gl_ctx)
+    yield library
+    library.release()
+
+
+@pytest.fixture
+def renderer(gl_ctx: moderngl.Context, shaders: ShaderLibrary) -> Iterator[Renderer]:
+    r = Renderer(gl_ctx, SIZE, shaders)
+    yield r
+    r.release()
+
+
+def box_scene(view: str = "shadow", settings: Shadows | None = None, sun: np.ndarray = SUN) -> World:
+    """A 1 x 1.2 x 1 m box standing on a 30 m floor, seen from above and to the side, one sun."""
+    extra = [settings if settings is not None else Shadows(resolution=256)]
+    w = camera_world((0.0, 4.5, 3.0), (-1.0, 0.0, -0.3), Lighting(view=view), *extra, camera=Camera(vertical_fov=0.75))
+    w.meshes["floor"] = geometry.plane(30.0)
+    w.meshes["box"] = geometry.box(BOX_MAX - BOX_MIN)
+    w.materials["grey"] = Material(diffuse_color=(0.6, 0.6, 0.6), roughness=0.8)
+    w.spawn("/floor", MeshRenderer("floor", "grey"))
+    w.spawn("/box", MeshRenderer("box", "grey"), translation=tuple((BOX_MIN + BOX_MAX) / 2))
+    add_sun(w, tuple(sun), illuminance=3.0)
+    return w
+
+
+def world_positions(r: Renderer, system: RenderSystem) -> np.ndarray:
+    """(H, W, 3) world positions of the pixel centres from the depth buffer (row 0 at the top)."""
+    frame = system.last_frame
+    assert frame is not None
+    depth = r.read_gbuffer()["depth"].astype(np.float64)
+    h, w = depth.shape
+    x = (np.arange(w) + 0.5) / w * 2 - 1
+    y = 1 - (np.arange(h) + 0.5) / h * 2
+    xx, yy = np.meshgrid(x, y)
+    ndc = np.stack([xx, yy, depth * 2 - 1, np.ones_like(xx)], axis=-1)
+    p = ndc @ np.linalg.inv(frame.view_projection).T
+    return p[..., :3] / p[..., 3:]
+
+
+def ray_hits_box(origins: np.ndarray, direction: np.ndarray) -> np.ndarray:
+    """(N,) whether rays from `origins` (N, 3) along unit `direction` hit the box (slab test)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t1 = (BOX_MIN - origins) / direction
+        t2 = (BOX_MAX - origins) / direction
+    near = np.nanmax(np.minimum(t1, t2), axis=1)
+    far = np.nanmin(np.maximum(t1, t2), axis=1)
+    return (far >= np.maximum(near, 1e-4)) & (far > 0)
+
+
+def expected_shadow(points: np.ndarray, sun: np.ndarray) -> np.ndarray:
+    return ray_hits_box(points, sun / np.linalg.norm(sun))
+
+
+def erode(mask: np.ndarray, radius: int) -> np.ndarray:
+    """Pixels of `mask` whose whole (2 radius + 1)^2 neighbourhood is in `mask`."""
+    out = mask.copy()
+    h, w = mask.shape
+    padded = np.pad(mask, radius, constant_values=False)
+    for dy in range(-radius, radius + 1):
+        for dx in range(-radius, radius + 1):
+            out &= padded[radius + dy : radius + dy + h, radius + dx : radius + dx + w]
+    return out
+
+
+def test_box_on_a_plane_casts_the_expected_shadow(renderer: Renderer) -> None:
+    system = render_world(renderer, box_scene())
+    visibility = renderer.read_hdr()[..., 0]
+    points = world_positions(renderer, system)
+    normal = renderer.read_gbuffer()["rt1"][..., :3]
+    floor = (np.abs(points[..., 1]) < 1e-3) & (normal[..., 1] > 0.99)
+    assert floor.mean() > 0.8
+    shadowed = np.zeros(floor.shape, dtype=bool)
+    shadowed[floor] = expected_shadow(points[floor], SUN)
+    assert shadowed.sum() > 300, "the scene is framed so that the shadow is large"
+    # Away from the edges (3 pixels: PCF and the texel grid), shadow and light are exact.
+    inside = erode(shadowed, 3)
+    outside = erode(floor & ~shadowed, 3)
+    assert inside.sum() > 150 and outside.sum() > 3000
+    assert visibility[inside].max() < 0.05, "pixels behind the box are dark"
+    assert visibility[outside].min() > 0.95, "pixels outside the shadow are lit (no acne, no leaks)"
+    # The shadow has the expected size: the dark area matches the ray-cast one within 8 %.
+    dark = floor & (visibility < 0.5)
+    assert abs(int(dark.sum()) - int(shadowed.sum())) < 0.08 * shadowed.sum()
+    # It starts at the box's foot (no "peter-panning" gap): the floor pixels next to the box's
+    # shadowed side are dark.
+    foot = floor & shadowed & (np.abs(points[..., 0] - BOX_MIN[0]) < 0.15) & (np.abs(points[..., 2]) < 0.3)
+    assert foot.sum() > 3 and visibility[foot].max() < 0.3
+    # The sunlit top of the box is lit.
+    top = (np.abs(points[..., 1] - BOX_MAX[1]) < 1e-3) & (normal[..., 1] > 0.99)
+    assert top.sum() > 20 and visibility[erode(top, 1)].min() > 0.95
+
+
+def test_shadowed_floor_gets_no_direct_light(renderer: Renderer) -> None:
+    """In the lit image, the shadowed floor keeps only ambient light: without ambient, it is black."""
+    w = box_scene(view="all")
+    w.component(w.entity("/camera"), Lighting).ambient = 0.0
+    system = render_world(renderer, w)
+    hdr = renderer.read_hdr().mean(axis=-1)
+    points = world_positions(renderer, system)
+    floor = np.abs(points[..., 1]) < 1e-3
+    shadowed = np.zeros(floor.shape, dtype=bool)
+    shadowed[floor] = expected_shadow(points[floor], SUN)
+    assert hdr[erode(shadowed, 3)].max() < 1e-3
+    assert hdr[erode(floor & ~shadowed, 3)].min() > 0.3
+
+
+def test_grazing_sun_has_no_acne(renderer: Renderer) -> None:
+    """A sun 12 degrees above the horizon: the lit floor stays lit (the biases scale with the texels)."""
+    sun = np.array([1.0, math.tan(math.radians(12.0)), 0.0])
+    system = render_world(renderer, box_scene(sun=sun))
+    visibility = renderer.read_hdr()[..., 0]
+    points = world_positions(renderer, system)
+    floor = np.abs(points[..., 1]) < 1e-3
+    shadowed = np.zeros(floor.shape, dtype=bool)
+    shadowed[floor] = expected_shadow(points[floor], sun)
+    lit = erode(floor & ~shadowed, 3)
+    assert lit.sum() > 2000
+    assert (visibility[lit] > 0.95).mean() > 0.999
+
+
+def test_cascades_cover_near_and_far(renderer: Renderer) -> None:
+    """The cascades view: the nearest floor is cascade 0 (red), the farthest the last one (yellow)."""
+    w = camera_world((0.0, 0.8, 6.0), (0.0, 0.5, -20.0), Lighting(view="cascades"), Shadows(resolution=128))
+    w.meshes["floor"] = geometry.plane(80.0)
+    w.spawn("/floor", MeshRenderer("floor"))
+    add_sun(w, (0.3, 1.0, 0.2))
+    render_world(renderer, w)
+    image = renderer.read_ldr().astype(int)
+    bottom = image[-3, SIZE[0] // 2]
+    assert bottom[0] > 200 and bottom[1] < 120, bottom  # red
+    rows = [image[row, SIZE[0] // 2] for row in range(SIZE[1] - 1, SIZE[1] // 2, -1)]
+    kinds = {tuple(int(c > 150) for c in px) for px in rows if max(px) > 80}
+    assert len(kinds) == 4, kinds  # red, green, blue and yellow all appear
+
+
+def test_shadows_off_leaves_everything_lit(renderer: Renderer) -> None:
+    w = box_scene()
+    w.remove_component(w.entity("/camera"), Shadows)
+    render_world(renderer, w)
+    assert (renderer.read_hdr()[..., 0] == 1.0).all()
+    assert renderer.shadows.maps is None
+
+
+def test_split_distances_and_slice_spheres() -> None:
+    splits = shadows.split_distances(0.1, 100.0, 4, 1.0)
+    np.testing.assert_allclose(splits, [0.1, 0.1 * 1000**0.25, 0.1 * 1000**0.5, 0.1 * 1000**0.75, 100.0])
+    np.testing.assert_allclose(shadows.split_distances(1.0, 9.0, 2, 0.0), [1.0, 5.0, 9.0])
+    tan_x, tan_y = 0.6, 0.4
+    z, r = shadows.slice_sphere(2.0, 6.0, tan_x, tan_y)
+    corners = np.array([[sx * d * tan_x, sy * d * tan_y, d] for d in (2.0, 6.0) for sx in (-1, 1) for sy in (-1, 1)])
+    distances = np.linalg.norm(corners - [0, 0, z], axis=1)
+    assert distances.max() == pytest.approx(r)  # holds every corner, touching the farthest
+    assert 2.0 <= z <= 6.0
+
+
+def test_the_atlas_is_kept_while_nothing_moves(renderer: Renderer) -> None:
+    """A second identical frame reuses the atlas; moving the box, the sun or the camera redraws it,
+    and the shadow follows the box."""
+    from engine.components import Transform
+
+    w = box_scene()
+    system = render_world(renderer, w)
+    first = renderer.read_hdr()[..., 0].copy()
+    assert not renderer.shadows.reused
+    system.process(w, 0.0)
+    assert renderer.shadows.reused
+    np.testing.assert_array_equal(renderer.read_hdr()[..., 0], first)
+    w.component(w.entity("/box"), Transform).translation = (1.5, 0.6, 0.0)
+    system = render_world(renderer, w)
+    assert not renderer.shadows.reused
+    moved = renderer.read_hdr()[..., 0]
+    assert (moved != first).mean() > 0.02, "the shadow moved with the box"
+    system.process(w, 0.0)
+    assert renderer.shadows.reused
+    w.component(w.entity("/sun"), Transform).rotation = light_toward((0.2, 1.0, 0.1))
+    render_world(renderer, w)
+    assert not renderer.shadows.reused
