@@ -316,7 +316,11 @@ class Player:
         recent = self.frame_times[-15:]
         frame_ms = 1e3 * statistics.median(recent)
         parts = [f"{name} {1e3 * statistics.median(v[-15:]):.1f}" for name, v in self.stage_times.items()]
-        return f"Speculum - {self.scene_path.name} - {frame_ms:.1f} ms/frame ({', '.join(parts)} ms)"
+        title = f"Speculum - {self.scene_path.name} - {frame_ms:.1f} ms/frame ({', '.join(parts)} ms)"
+        errors = self.renderer.shaders.errors()
+        if errors:  # the previous program keeps running; say why the edit is not showing
+            title = f"SHADER ERROR {errors[0].splitlines()[0]} - {title}"
+        return title
 
     def _summary(self) -> None:
         if not self.frame_times:

@@ -65,6 +65,10 @@ FIS_LOD_BIAS = 0.0
 #: Most samples a texel of the rougher prefiltered levels takes (each level takes 4x the samples
 #: of the level above, IBL.specular_samples at level 1: the work per level stays the same).
 MAX_LEVEL_SAMPLES = 4096
+#: Widest lat-long image uploaded, in face edges of the cube made from it: a lat-long 4x the face
+#: edge wide has about the cube's texel density at the equator; twice that keeps detail for the
+#: mip chain, and a larger image is first halved (2 x 2 means: its integral stays) on the CPU.
+LATLONG_WIDTH_PER_FACE = 8
 #: Bumped when the cache files' layout changes.
 CACHE_FORMAT = 1
 #: Environment variable naming the cache folder (tests point it at a temporary folder).
@@ -288,7 +292,7 @@ class IBLPass:
     ) -> EnvironmentMaps:
         ctx = self.ctx
         size, levels = settings.specular_size, settings.specular_levels
-        latlong = _upload_latlong(ctx, texture)
+        latlong = _upload_latlong(ctx, texture, max_width=LATLONG_WIDTH_PER_FACE * size)
         env = ctx.texture_cube((size, size), 4, dtype="f2")
         try:
             # 1. lat-long -> cube level 0, then its mip chain (weighted by solid angle: downsample.comp).
@@ -481,9 +485,10 @@ def _cube_with_levels(ctx: moderngl.Context, size: int, levels: int) -> moderngl
     return cube
 
 
-def _upload_latlong(ctx: moderngl.Context, texture: TextureData) -> moderngl.Texture:
+def _upload_latlong(ctx: moderngl.Context, texture: TextureData, max_width: int) -> moderngl.Texture:
     """The lat-long image as an RGB32F texture (full float range: a sun can exceed half floats),
-    rows flipped to GL's order, mipmapped, repeating in s (longitude) and clamped in t."""
+    rows flipped to GL's order, mipmapped, repeating in s (longitude) and clamped in t; halved
+    while wider than `max_width`."""
     pixels = np.asarray(texture.pixels)
     if pixels.ndim == 2:
         pixels = pixels[..., None]
@@ -496,7 +501,11 @@ def _upload_latlong(ctx: moderngl.Context, texture: TextureData) -> moderngl.Tex
     else:
         values = np.nan_to_num(pixels.astype(np.float32), nan=0.0, posinf=0.0, neginf=0.0)
     rgb = values[..., :3] if values.shape[2] >= 3 else np.repeat(values[..., :1], 3, axis=2)
-    rgb = np.ascontiguousarray(np.maximum(rgb, 0.0)[::-1], dtype=np.float32)
+    rgb = np.maximum(rgb, 0.0)
+    while rgb.shape[1] > max_width and rgb.shape[0] % 2 == 0 and rgb.shape[1] % 2 == 0:
+        h, w = rgb.shape[:2]
+        rgb = rgb.reshape(h // 2, 2, w // 2, 2, 3).mean(axis=(1, 3))
+    rgb = np.ascontiguousarray(rgb[::-1], dtype=np.float32)
     h, w = rgb.shape[:2]
     latlong = ctx.texture((w, h), 3, rgb.tobytes(), dtype="f4")
     latlong.build_mipmaps()

@@ -368,6 +368,11 @@ class ShaderLibrary:
                 marked += 1
         return marked
 
+    def errors(self) -> list[str]:
+        """The compile errors of programs whose last rebuild failed (each keeps its previous
+        program running); empty once every edited program compiled again."""
+        return [entry.errors[-1] for entry in self._cache.values() if entry.errors]
+
     def files(self) -> frozenset[Path]:
         """Every file some cached program was built from (what a hot-reload watcher should watch)."""
         return frozenset(f for entry in self._cache.values() for f in entry.files)
