@@ -51,12 +51,16 @@ class Loop:
         watch_shaders(self.reload, self.library)
         watch_scene(self.reload, SceneReloader(self.world, self.loaded))
         self.handled = 0
+        self.handled_at = 0.0
         self.reload.on("count", lambda p: True, self._count)
         self.reload.start()
         self.frame_times: list[float] = []
+        #: seconds from each write to the moment its reload was handled (event + debounce + wait)
+        self.to_handler: list[float] = []
 
     def _count(self, paths: set[Path]) -> None:
         self.handled += 1
+        self.handled_at = time.perf_counter()
 
     def frame(self) -> None:
         t0 = time.perf_counter()
@@ -72,7 +76,9 @@ class Loop:
         while time.perf_counter() - start < timeout:
             self.frame()
             if self.handled > before:
-                return time.perf_counter() - start
+                end = time.perf_counter()
+                self.to_handler.append(self.handled_at - start)
+                return end - start
         raise RuntimeError("the edit was never picked up")
 
     def close(self) -> None:

@@ -105,8 +105,14 @@ class SceneReloader:
                 return result
         stage = self.loaded.stage
         notices: list[Any] = []
-        listener = Tf.Notice.Register(Usd.Notice.ObjectsChanged, lambda notice, _s: notices.append(
-            (list(notice.GetResyncedPaths()), list(notice.GetChangedInfoOnlyPaths()))), stage)
+
+        def listen(notice: Any, _sender: Any) -> None:
+            # A prim path listed with no changed field is USD telling instances about their
+            # prototype, not a change of that prim: only paths with fields are kept.
+            changed_info = [p for p in notice.GetChangedInfoOnlyPaths() if notice.GetChangedFields(p)]
+            notices.append((list(notice.GetResyncedPaths()), changed_info))
+
+        listener = Tf.Notice.Register(Usd.Notice.ObjectsChanged, listen, stage)
         try:
             with usd_log.capture():
                 for file in layers:
