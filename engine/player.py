@@ -164,6 +164,7 @@ class Player:
             raise
         self.scene_path = Path(self.loaded.root_layer)
         self.renderer = Renderer(self.ctx, size=self.window.framebuffer_size)
+        self.renderer.profile = True  # GPU time per pass (GL timer queries) for the title and summary
         self.reload = HotReload()
         self.app = App(world, render=RenderSystem(self.renderer), reload=self.reload if options.watch else None)
         self.window.input = self.app.input  # the window's events now feed what the scripts read
@@ -172,6 +173,7 @@ class Player:
         self._toggled_off: dict[str, Any] = {}
         self.frame_times: list[float] = []
         self.stage_times: dict[str, list[float]] = {}
+        self.pass_times: dict[str, list[float]] = {}
         if options.watch:
             self._watch()
 
@@ -223,6 +225,8 @@ class Player:
                 self.app.step(dt if frames else 1.0 / 60.0)
                 for name, seconds in self.app.timings.items():
                     self.stage_times.setdefault(name, []).append(seconds)
+                for name, ms in self.renderer.timings.items():
+                    self.pass_times.setdefault(name, []).append(ms / 1e3)
                 self._present()
                 self.window.swap()
                 self.frame_times.append(time.perf_counter() - now)
@@ -315,8 +319,8 @@ class Player:
     def _title(self) -> str:
         recent = self.frame_times[-15:]
         frame_ms = 1e3 * statistics.median(recent)
-        parts = [f"{name} {1e3 * statistics.median(v[-15:]):.1f}" for name, v in self.stage_times.items()]
-        title = f"Speculum - {self.scene_path.name} - {frame_ms:.1f} ms/frame ({', '.join(parts)} ms)"
+        passes = [f"{name} {1e3 * statistics.median(v[-15:]):.1f}" for name, v in self.pass_times.items()]
+        title = f"Speculum - {self.scene_path.name} - {frame_ms:.1f} ms/frame - GPU {', '.join(passes)} ms"
         errors = self.renderer.shaders.errors()
         if errors:  # the previous program keeps running; say why the edit is not showing
             title = f"SHADER ERROR {errors[0].splitlines()[0]} - {title}"
@@ -329,7 +333,9 @@ class Player:
         lines = [f"{len(ms)} frames: median {statistics.median(ms):.1f} ms, "
                  f"p95 {ms[int(0.95 * (len(ms) - 1))]:.1f} ms, max {ms[-1]:.1f} ms"]
         for name, values in self.stage_times.items():
-            lines.append(f"  {name}: median {1e3 * statistics.median(values):.2f} ms")
+            lines.append(f"  stage {name}: median {1e3 * statistics.median(values):.2f} ms (CPU)")
+        for name, values in self.pass_times.items():
+            lines.append(f"  pass {name}: median {1e3 * statistics.median(values):.2f} ms (GPU timer query)")
         log.info("%s", "\n".join(lines))
 
     def close(self) -> None:
