@@ -209,8 +209,8 @@ def test_scripts_command_lists_built_ins_and_packages(
 
 @pytest.fixture
 def loader_ready(tmp_path: Path) -> None:
-    if not loader_makes_script_specs(tmp_path):
-        pytest.skip("engine/scene does not fill ScriptSpec from engine:scripts yet (issue 3)")
+    """The loader turns engine:scripts into ScriptSpec (issue 3 landed: a failure, not a skip)."""
+    assert loader_makes_script_specs(tmp_path), "engine/scene no longer fills ScriptSpec from engine:scripts"
 
 
 SIDE_EFFECT = '''

@@ -203,8 +203,8 @@ def test_static_params_read_without_running() -> None:
 
 @pytest.fixture
 def loader_ready(tmp_path: Path) -> None:
-    if not loader_makes_script_specs(tmp_path):
-        pytest.skip("engine/scene does not fill ScriptSpec from engine:scripts yet (issue 3)")
+    """The loader turns engine:scripts into ScriptSpec (issue 3 landed: a failure, not a skip)."""
+    assert loader_makes_script_specs(tmp_path), "engine/scene no longer fills ScriptSpec from engine:scripts"
 
 
 def test_typed_parameters_from_a_usda_file_end_to_end(tmp_path: Path, loader_ready: None) -> None:
