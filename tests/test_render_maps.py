@@ -427,10 +427,10 @@ def test_ambient_occlusion_input_darkens_only_ambient_light(renderer: Renderer) 
     settings.view = "direct"
     system.process(w, 0.0)
     direct = renderer.read_hdr()
-    renderer.targets.declare(lighting.AMBIENT_OCCLUSION, 1, "f1")
-    renderer.targets[lighting.AMBIENT_OCCLUSION].write(np.full(SIZE, 128, np.uint8).tobytes())
+    # The SSAO pass declares the target (R16F) and, for a camera without SSAO settings, leaves it at 1.
+    renderer.targets[lighting.AMBIENT_OCCLUSION].write(np.full(SIZE, 0.5, np.float16).tobytes())
     system.process(w, 0.0)
     np.testing.assert_array_equal(renderer.read_hdr(), direct)
     settings.view = "ibl-diffuse"
     system.process(w, 0.0)
-    np.testing.assert_allclose(renderer.read_hdr()[mask], before[mask] * 128 / 255, rtol=5e-3, atol=1e-3)
+    np.testing.assert_allclose(renderer.read_hdr()[mask], before[mask] * 0.5, rtol=5e-3, atol=1e-3)

@@ -93,9 +93,12 @@ class Lighting:
     of the environment), ``prefiltered`` (the prefiltered radiance read for the specular term).
     Shown as stored, without exposure, curve or sRGB encoding: the G-buffer ``albedo``, ``normal``
     (n * 0.5 + 0.5), ``roughness``, ``metallic``, ``depth`` (raw 0..1), ``occlusion`` (material);
-    ``dfg`` (the split-sum scale and bias in red and green), ``specular-occlusion``, ``ao`` (material
-    times screen-space), ``shadow`` (1 = lit by the shadowed light) and ``cascades`` (shadow cascades
-    tinted red, green, blue, yellow). Default all."""
+    ``dfg`` (the split-sum scale and bias in red and green), ``specular-occlusion``, ``ao`` (linear occlusion of the
+    ambient light: material times screen-space, i.e. the SSAO buffer where materials have no
+    occlusion map; 1 on the sky), ``shadow`` (1 = lit by the shadowed light) and ``cascades`` (shadow cascades
+    tinted red, green, blue, yellow). The SSR buffer (engine/render/ssr.py; black without SSR):
+    ``ssr`` (reflected radiance times confidence, shaded) and ``ssr-confidence`` (alias
+    ``ssr_confidence``; the confidence in [0, 1], as stored). Default all."""
     max_directional_lights: int = 4
     """How many DirectionalLights are shaded (the brightest first are kept), count. Default 4,
     range [1, 64]."""
@@ -181,6 +184,127 @@ class Tonemap:
     [0, 1]). Compile-time. Default aces."""
 
 
+@dataclass(slots=True)
+class SSAO:
+    """Screen-space ambient occlusion of the ambient (image-based) light (engine/render/ssao.py).
+
+    ``mode`` picks the estimator: ``hemisphere``, the seed's (``samples`` points in the normal's
+    hemisphere, directions regular (spherical Fibonacci, cosine-weighted), random lengths up to
+    ``radius``, each counted when it ends behind the depth buffer), or ``gtao``, ground-truth ambient
+    occlusion (Jimenez et al. 2016; Intel's XeGTAO): ``slices`` screen directions, ``steps`` depth
+    samples per side of each, the cosine-weighted visible arc between the two horizons integrated
+    analytically. Both are rotated per pixel by interleaved gradient noise that changes each frame
+    (Jimenez 2014), then denoised by a depth- and normal-aware separable blur. The result multiplies
+    the ambient light only (diffuse irradiance, and the specular through specular occlusion), never
+    the direct light, unless ``apply`` says otherwise. Compile-time fields reach
+    shaders/ssao/ as #defines; the others are per-frame uniforms. Remove the component to disable.
+    """
+
+    mode: str = "gtao"
+    """``gtao`` or ``hemisphere``. Compile-time. Default gtao."""
+    samples: int = 16
+    """Hemisphere mode: points per pixel, count (the seed's 12, 144 and 1024 all work).
+    Compile-time. Default 16, range [1, 4096]."""
+    slices: int = 2
+    """GTAO mode: screen-space slice directions per pixel, count. Compile-time. Default 2, range
+    [1, 16]."""
+    steps: int = 4
+    """GTAO mode: depth samples per side of each slice, count. Compile-time. Default 4, range
+    [1, 64]."""
+    radius: float = 0.5
+    """Reach of the occlusion in metres of the scene: geometry farther than this from the shaded
+    point does not occlude it. Default 0.5, range (0, 100]."""
+    bias: float = 0.02
+    """Hemisphere mode: depth bias in metres: a sample counts as occluded only when it is at least
+    this far behind the depth buffer (and the points start this far off the surface along its
+    normal), against self-occlusion of flat and curved surfaces. Default 0.02, range [0, radius)."""
+    falloff: float = 0.2
+    """GTAO mode: fraction of ``radius`` over which an occluder's weight fades to 0 toward the
+    radius (0: a hard cut at the radius). XeGTAO uses 0.615; against the ray-traced reference (an
+    occluder within the radius occludes fully) that doubled the mean error of the test scenes (0.062
+    and 0.073 against 0.039 and 0.047 at 0.2), so the default softens only the last fifth. Default
+    0.2, range [0, 1]."""
+    thickness: float = 0.0
+    """GTAO mode: thickness heuristic (Jimenez et al. 2016, section 4.3): 0 keeps the highest
+    horizon found (every occluder infinitely thick); toward 1 a horizon that a farther sample falls
+    below of is lowered toward it, so that thin objects occlude less. Default 0, range [0, 1]."""
+    intensity: float = 1.0
+    """Exponent on the occlusion, ``ao^intensity``: 1 keeps the estimate (what the tests compare with
+    the ray-traced reference), above 1 darkens. Default 1, range [0, 8]."""
+    blur: bool = True
+    """Denoise with the depth- and normal-aware separable blur. Compile-time. Default on."""
+    blur_radius: int = 4
+    """Half-width of the blur kernel in pixels of the AO buffer (the kernel is 2r + 1 taps per axis,
+    Gaussian with sigma r / 2). Compile-time. Default 4, range [1, 16]."""
+    blur_depth: float = 0.05
+    """Blur edge stop: a tap whose view depth differs from the centre's by this fraction of the
+    centre's depth weighs e^-1 (times the plane distance). Default 0.05, range (0, 1]."""
+    half_res: bool = False
+    """Compute (and blur) the occlusion at half the width and height, then upsample it with depth-
+    and normal-aware weights. Compile-time. Default off."""
+    apply: str = "ambient"
+    """``ambient``: the occlusion multiplies the ambient light (diffuse irradiance, and specular
+    through specular occlusion). ``final``: the seed's way, for comparison: the whole lit colour,
+    direct sunlight included, is multiplied by it. Compile-time. Default ambient."""
+
+
+@dataclass(slots=True)
+class SSR:
+    """Screen-space reflections: the reflected ray marched across the depth buffer, the hit read
+    from the previous frame's lit image (engine/render/ssr.py, shaders/ssr/).
+
+    From each pixel's view position and G-buffer normal, the mirror direction is marched in screen
+    space with a perspective-correct DDA (McGuire & Mara 2014) every ``stride`` pixels, the first
+    crossing of the depth buffer refined by ``refine_steps`` bisections, the start jittered per pixel
+    and per frame. The hit is moved to world space and reprojected with last frame's view-projection
+    into the lit HDR history (engine/render/history.py), read at a mip level that widens with
+    roughness. Where it hit, that radiance replaces the prefiltered environment as the split sum's
+    specular radiance, blended by the confidence (the product of the fades). The first frame, a
+    resize or a camera change have no history: the environment alone. Fields marked compile-time
+    reach ssr.comp as #defines; the others are per-frame uniforms. Remove the component to disable.
+    """
+
+    mode: str = "mip"
+    """``mip``: one mirror ray, glossy reflections by reading a coarser mip of the history where the
+    GGX lobe's footprint is wider (the seed's roughness-to-mip lookup). ``stochastic``: ``rays``
+    rays per pixel with directions importance-sampled from the GGX distribution of visible normals
+    (Heitz 2018), averaged: the brute-force reference. Compile-time. Default mip."""
+    stride: float = 4.0
+    """Pixels between two depth tests along the ray's major screen axis. Default 4, range [1, 64]."""
+    max_steps: int = 96
+    """Most depth tests per ray (before refinement), count. Compile-time. Default 96, range
+    [1, 1024]."""
+    max_distance: float = 50.0
+    """Longest ray, metres in view space (cut at the near plane). Default 50, range (0, 1e6]."""
+    thickness: float = 0.3
+    """Depth behind the depth buffer's surface still counted as a hit, metres. Default 0.3, range
+    (0, 100]."""
+    refine_steps: int = 4
+    """Bisection steps between the last step in front of the surface and the first behind it,
+    count. Compile-time. Default 4, range [0, 16]."""
+    jitter: float = 1.0
+    """Per-pixel, per-frame offset of the first step, fraction of a stride (interleaved gradient
+    noise, Jimenez 2014): turns the stride's banding into noise. Default 1, range [0, 1]."""
+    fade_steps: float = 0.2
+    """Fraction of max_steps (and of max_distance) at the end of the march over which the weight
+    falls to 0. Default 0.2, range [0, 1] (0: no fade)."""
+    fade_edge: float = 0.1
+    """Distance from the screen edge, fraction of the screen, over which the weight of a hit falls
+    to 0 at the edge. Default 0.1, range [0, 0.5] (0: no fade)."""
+    fade_facing: float = 0.5
+    """Cosine between the reflected ray and the direction toward the camera at which the weight has
+    fallen (linearly from cosine 0) to 0: rays toward the camera find little on screen. Default 0.5,
+    range [0, 1] (0: no fade)."""
+    max_roughness: float = 0.6
+    """Perceptual roughness above which no ray is traced (the environment alone). Default 0.6,
+    range [0, 1]."""
+    fade_roughness: float = 0.1
+    """Roughness range below max_roughness over which the weight falls to 0. Default 0.1, range
+    [0, max_roughness]."""
+    rays: int = 16
+    """Rays per pixel in the stochastic mode, count. Compile-time. Default 16, range [1, 1024]."""
+
+
 #: settings name (as used by --set and by USD's ``engine:<name>:<field>``) -> settings class
 EFFECTS: dict[str, type] = {
     "materials": MaterialOverride,
@@ -189,6 +313,8 @@ EFFECTS: dict[str, type] = {
     "ibl": IBL,
     "sky": Sky,
     "tonemap": Tonemap,
+    "ssao": SSAO,
+    "ssr": SSR,
 }
 
 

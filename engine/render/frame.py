@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from engine.components.effects import IBL, Lighting, MaterialOverride, Shadows, Sky, Tonemap
+from engine.components.effects import IBL, SSAO, SSR, Lighting, MaterialOverride, Shadows, Sky, Tonemap
 from engine.components.render import Camera, Material, MeshData, TextureData
 
 
@@ -84,9 +84,12 @@ class FrameData:
     camera_position: (3,) world, metres. near, far: clip distances in metres.
     camera: the Camera (its exposure attributes drive the tonemap pass).
     lighting, tonemap: the camera's settings (defaults when the camera has none); shadows, ibl, sky,
-    materials: the camera's settings, None when the camera has none (the effect is off).
+    materials, ssao: the camera's settings, None when the camera has none (the effect is off).
     lights: directional lights. draws: what to draw, in order. environment: what lights it from afar.
     textures: World.textures (images materials and the environment name by key).
+    ssr: the camera's SSR settings (None: off). previous_view_projection: (4, 4) world-to-clip of the
+    previous frame drawn from the same camera at the same size, or None when there is none (the
+    first frame, another camera, a resize): what reprojects into last frame's image falls back.
     mesh_keys: every key of World.meshes; the mesh cache releases GPU meshes whose key is not in it
     (None keeps them all). The texture cache does the same with the keys of `textures`.
     """
@@ -103,6 +106,9 @@ class FrameData:
     ibl: IBL | None = field(default_factory=IBL)
     sky: Sky | None = field(default_factory=Sky)
     materials: MaterialOverride | None = None
+    ssao: SSAO | None = None
+    ssr: SSR | None = None
+    previous_view_projection: np.ndarray | None = None
     lights: list[LightData] = field(default_factory=list)
     draws: list[Draw] = field(default_factory=list)
     environment: EnvironmentData | None = None

@@ -10,8 +10,13 @@ For each pixel, the world position is rebuilt from depth with the inverse view-p
   diffuse from the irradiance SH, specular from the prefiltered cube and the DFG table;
 * multi-scatter energy compensation on both specular lobes (``Lighting.multiscatter``); the
   ambient (image-based) terms are occluded by the material's occlusion times the screen-space
-  ambient occlusion of a pass that declares the target :data:`AMBIENT_OCCLUSION` (SSAO: none yet),
-  and the specular one by specular occlusion (``Lighting.specular_occlusion``);
+  ambient occlusion of a pass that declares the target :data:`AMBIENT_OCCLUSION` (engine/render/
+  ssao.py: 1 where the camera has no SSAO settings), the specular one through specular occlusion
+  (``Lighting.specular_occlusion``); the direct light never. With ``SSAO.apply = "final"`` the
+  screen-space occlusion multiplies the whole lit colour instead (the seed's way, for comparison);
+* screen-space reflections of a pass that declares :data:`SCREEN_REFLECTIONS` (engine/render/ssr.py,
+  when the camera has SSR settings): where they hit, their radiance is the split sum's specular
+  radiance, blended by their confidence with the prefiltered environment;
 * emissive radiance from RT2.
 
 Sky pixels (depth == 1) are 0: the sky pass fills them in the views that show the sky.
@@ -43,6 +48,10 @@ SHADER = "lighting/lighting.comp"
 #: The optional input this pass reads when a pass declared it: screen-space ambient occlusion,
 #: red channel in [0, 1] (any size: read with linear filtering). It multiplies the ambient terms.
 AMBIENT_OCCLUSION = "ssao.ao"
+#: The optional input read when a pass declared it and the camera has SSR settings: screen-space
+#: reflections at full size, rgb radiance and a confidence (engine/render/ssr.py). Where a > 0 it
+#: replaces the prefiltered environment as the specular radiance, blended by a.
+SCREEN_REFLECTIONS = "ssr.reflection"
 #: Work-group edge in pixels (8 x 8 = 64 invocations, a multiple of NVIDIA's 32 and AMD's 64 lanes).
 LOCAL_SIZE = 8
 #: Shaded views, exposed and tonemapped. "lit" is an alias of "all".
@@ -56,6 +65,7 @@ SHADED_VIEWS = (
     "ibl-specular",
     "irradiance",
     "prefiltered",
+    "ssr",
 )
 #: Views shown as stored (no exposure, curve or sRGB encoding): values in [0, 1].
 RAW_VIEWS = (
@@ -70,12 +80,14 @@ RAW_VIEWS = (
     "ao",
     "shadow",
     "cascades",
+    "ssr-confidence",
+    "ssr_confidence",
 )
 #: Every Lighting.view value.
 VIEWS = SHADED_VIEWS + RAW_VIEWS
 #: Views where the sky pass draws the environment behind the surfaces.
-SKY_VIEWS = frozenset({"all", "lit", "none", "direct", "direct+diffuse"})
-ALIASES = {"lit": "all"}
+SKY_VIEWS = frozenset({"all", "lit", "none", "direct", "direct+diffuse", "ssr", "ssr-confidence", "ssr_confidence"})
+ALIASES = {"lit": "all", "ssr_confidence": "ssr-confidence"}
 #: Accepted range of Lighting.max_directional_lights.
 MAX_LIGHTS_RANGE = (1, 64)
 
@@ -100,7 +112,12 @@ def check_view(view: str) -> None:
 
 
 def defines(
-    settings: Lighting, shadow_settings: Shadows | None = None, has_ibl: bool = True, has_ao: bool = False
+    settings: Lighting,
+    shadow_settings: Shadows | None = None,
+    has_ibl: bool = True,
+    has_ao: bool = False,
+    ao_final: bool = False,
+    has_ssr: bool = False,
 ) -> dict[str, DefineValue]:
     """The #defines lighting.comp is compiled with for `settings` (ValueError on a bad value)."""
     check_view(settings.view)
@@ -114,6 +131,8 @@ def defines(
     out["VIEW"] = view_define(settings.view)
     out["HAS_IBL"] = has_ibl
     out["HAS_AO"] = has_ao
+    out["AO_FINAL"] = has_ao and ao_final
+    out["HAS_SSR"] = has_ssr
     out["MULTISCATTER"] = bool(settings.multiscatter)
     out["SPECULAR_OCCLUSION"] = bool(settings.specular_occlusion)
     out.update(shadows.defines(shadow_settings))
@@ -146,9 +165,11 @@ class LightingPass:
         settings = frame.lighting
         maps = self.shadow.maps
         has_ao = AMBIENT_OCCLUSION in self.targets
+        ao_final = frame.ssao is not None and frame.ssao.apply == "final"
         has_ibl = frame.ibl is not None and self.ibl.maps is not None
+        has_ssr = SCREEN_REFLECTIONS in self.targets and frame.ssr is not None
         shader = self.shaders.compute(
-            SHADER, defines(settings, maps.settings if maps is not None else None, has_ibl, has_ao)
+            SHADER, defines(settings, maps.settings if maps is not None else None, has_ibl, has_ao, ao_final, has_ssr)
         )
         t = self.targets
         units: list[tuple[str, moderngl.Texture | moderngl.TextureCube]] = [
@@ -159,6 +180,8 @@ class LightingPass:
         ]
         if has_ao:
             units.append(("u_ao", t[AMBIENT_OCCLUSION]))
+        if has_ssr:
+            units.append(("u_ssr", t[SCREEN_REFLECTIONS]))
         assert self.ibl.dfg is not None, "the IBL pass runs before the lighting pass"
         units.append(("u_dfg", self.ibl.dfg))
         if has_ibl:

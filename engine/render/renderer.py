@@ -4,9 +4,10 @@ The pass list below is the whole pipeline (STYLE.md 4): each pass is one module 
 with one shader folder, declares the targets it writes when built and reads earlier passes' targets
 by name (the lighting and sky passes also read what the IBL and shadow passes keep). Adding a pass
 is one line here. In order: G-buffer (raster), shadows (raster, cascaded maps), IBL (compute, only
-when the environment or its settings change), lighting (compute), sky (raster, depth-tested
-background), tonemap (compute). After the passes, GPU meshes, instance buffers and textures whose
-source left the World are released.
+when the environment or its settings change), SSAO (compute), SSR (compute, reads last frame's
+history), lighting (compute), sky (raster, depth-tested background), history (compute: the lit HDR
+kept with mips for next frame's SSR), the SSR debug views, tonemap (compute). After the passes, GPU
+meshes, instance buffers and textures whose source left the World are released.
 
 Readback helpers return images with row 0 at the TOP (numpy/PIL order); GL's row 0 is the bottom.
 
@@ -27,12 +28,15 @@ import numpy as np
 from engine.render import gbuffer, lighting, tonemap
 from engine.render.frame import FrameData
 from engine.render.gbuffer import GBufferPass
+from engine.render.history import HistoryPass
 from engine.render.ibl import IBLPass
 from engine.render.lighting import LightingPass
 from engine.render.meshes import InstanceCache, MeshCache
 from engine.render.shaders import ShaderLibrary
 from engine.render.shadows import ShadowPass
 from engine.render.sky import SkyPass
+from engine.render.ssao import SSAOPass
+from engine.render.ssr import SSRPass, SSRViewPass
 from engine.render.targets import Targets
 from engine.render.textures import TextureCache
 from engine.render.tonemap import TonemapPass
@@ -68,13 +72,18 @@ class Renderer:
         self.textures = TextureCache(ctx)
         self.shadows = ShadowPass(ctx, self.shaders, self.meshes, self.instances)
         self.ibl = IBLPass(ctx, self.shaders)
+        self.history = HistoryPass(ctx, self.shaders, self.targets)
         #: (name, pass) in the order a frame runs them.
         self.passes: list[tuple[str, Pass]] = [
             ("gbuffer", GBufferPass(ctx, self.shaders, self.targets, self.meshes, self.instances, self.textures)),
             ("shadows", self.shadows),
             ("ibl", self.ibl),
+            ("ssao", SSAOPass(ctx, self.shaders, self.targets)),
+            ("ssr", SSRPass(ctx, self.shaders, self.targets, self.history)),
             ("lighting", LightingPass(ctx, self.shaders, self.targets, self.ibl, self.shadows)),
             ("sky", SkyPass(ctx, self.shaders, self.targets, self.ibl)),
+            ("history", self.history),
+            ("ssr-view", SSRViewPass(ctx, self.shaders, self.targets)),
             ("tonemap", TonemapPass(ctx, self.shaders, self.targets)),
         ]
         #: Time each pass queries with GL timer queries (see the module docstring).

@@ -18,8 +18,11 @@ view of the World is decided (Bevy's extract step):
 * environment: the first (lowest entity id) Environment, its radiance color * intensity, turned by
   its entity's world rotation; with none, the camera's Lighting ambient is a uniform environment;
 * settings: the camera's Lighting and Tonemap components (defaults when absent) and its Shadows,
-  IBL, Sky and MaterialOverride components (None when absent: the effect is off). Without a
-  camera, the frame is the default settings' environment, IBL and sky.
+  IBL, Sky, MaterialOverride, SSAO and SSR components (None when absent: the effect is off). Without a
+  camera, the frame is the default settings' environment, IBL and sky;
+* history: the previous frame's view-projection when the last process() drew the same camera of
+  the same World at the same size (else None: a camera cut or a resize, and SSR falls back to the
+  environment for a frame).
 """
 
 from __future__ import annotations
@@ -29,7 +32,7 @@ import math
 
 import numpy as np
 
-from engine.components.effects import IBL, Lighting, MaterialOverride, Shadows, Sky, Tonemap
+from engine.components.effects import IBL, SSAO, SSR, Lighting, MaterialOverride, Shadows, Sky, Tonemap
 from engine.components.render import (
     DEFAULT_MATERIAL,
     Camera,
@@ -56,12 +59,18 @@ class RenderSystem:
         self._warned_textures: set[str] = set()
         #: The FrameData of the last process() call (for tools and tests).
         self.last_frame: FrameData | None = None
+        # (id of the World, camera entity, output size, view-projection) of the last frame drawn.
+        self._previous: tuple[int, int, tuple[int, int], np.ndarray] | None = None
 
     def process(self, world: World, dt: float) -> None:
         """Extract this frame from `world` and render it (`dt`, seconds, is unused)."""
         frame = self.extract(world)
         self.last_frame = frame
         self.renderer.render(frame)
+        camera_entity = self._camera(world)
+        self._previous = (
+            None if camera_entity is None else (id(world), camera_entity, self.renderer.size, frame.view_projection)
+        )
 
     def extract(self, world: World) -> FrameData:
         """The FrameData for `world` as it stands."""
@@ -87,12 +96,22 @@ class RenderSystem:
             ibl=world.try_component(camera_entity, IBL),
             sky=world.try_component(camera_entity, Sky),
             materials=world.try_component(camera_entity, MaterialOverride),
+            ssao=world.try_component(camera_entity, SSAO),
+            ssr=world.try_component(camera_entity, SSR),
+            previous_view_projection=self._previous_view_projection(world, camera_entity),
             lights=self._lights(world),
             draws=self._draws(world),
             environment=self._environment(world),
             textures=world.textures,
             mesh_keys=frozenset(world.meshes),
         )
+
+    def _previous_view_projection(self, world: World, camera_entity: int) -> np.ndarray | None:
+        """Last frame's (4, 4) world-to-clip if it drew this camera of `world` at this size, else None."""
+        previous = self._previous
+        if previous is None or previous[:3] != (id(world), camera_entity, self.renderer.size):
+            return None
+        return previous[3]
 
     @staticmethod
     def _camera(world: World) -> int | None:

@@ -15,6 +15,10 @@
 //   VIEW                       one of the VIEW_* views (engine/render/lighting.py VIEWS)
 //   HAS_IBL                    1: image-based light (IBL settings on the camera)
 //   HAS_AO                     1: u_ao holds screen-space ambient occlusion (a pass declared it)
+//   AO_FINAL                   1: u_ao multiplies the whole lit colour, direct light included (the
+//                              seed's way, SSAO.apply = "final"), not the ambient terms
+//   HAS_SSR                    1: u_ssr holds screen-space reflections (rgb radiance, a confidence):
+//                              the specular radiance where they hit (engine/render/ssr.py)
 //   MULTISCATTER               1: multi-scatter energy compensation (Lighting.multiscatter)
 //   SPECULAR_OCCLUSION         1: specular occlusion from ambient occlusion (Lighting.specular_occlusion)
 //   SHADOW_CASCADES, SHADOW_TILES, FILTER_SIZE   shadows/lookup.glsl (SHADOW_CASCADES 0: no shadows)
@@ -35,6 +39,9 @@ uniform sampler2D u_emissive;           // RT2: emissive rgb, material occlusion
 uniform sampler2D u_depth;              // depth buffer, 0..1, 1 = nothing drawn
 #if HAS_AO
 uniform sampler2D u_ao;                 // screen-space ambient occlusion, r in [0, 1], any size
+#endif
+#if HAS_SSR
+uniform sampler2D u_ssr;                // screen-space reflections: rgb radiance, a confidence; full size
 #endif
 layout(rgba16f, binding = 0) writeonly uniform image2D u_hdr;
 
@@ -105,7 +112,7 @@ Terms shade(vec4 g0, vec4 g1, vec4 g2, vec3 position, ivec2 pixel, ivec2 size) {
     }
 
     t.ao = g2.a;
-#if HAS_AO
+#if HAS_AO && !AO_FINAL
     t.ao *= texture(u_ao, pixel_center_uv(pixel, size)).r;
 #endif
 #if SPECULAR_OCCLUSION
@@ -126,6 +133,15 @@ Terms shade(vec4 g0, vec4 g1, vec4 g2, vec3 position, ivec2 pixel, ivec2 size) {
     t.diffuse = vec3(0.0);
     t.prefiltered = vec3(0.0);
     t.specular = vec3(0.0);
+#endif
+#if HAS_SSR
+    // Where SSR hit, what the reflected ray saw is the split sum's specular radiance, blended by its
+    // confidence with the prefiltered environment where it missed (the seed: "fournie au modèle
+    // d'éclairage PBR comme une source de radiance spéculaire"). The ray found its own occluders, so
+    // specular occlusion darkens only the environment's share.
+    vec4 ssr = texelFetch(u_ssr, pixel, 0);
+    vec3 ssr_E = s.f0 * t.dfg.x + t.dfg.y;
+    t.specular = mix(t.prefiltered * t.specular_occlusion, ssr.rgb, ssr.a) * ssr_E * compensation;
 #endif
     return t;
 }
@@ -164,13 +180,21 @@ void main() {
     color = vec3(depth);
 #elif VIEW == VIEW_OCCLUSION
     color = sky ? vec3(0.0) : vec3(g2.a);
+#elif VIEW == VIEW_AO
+    // Linear occlusion of the ambient light: material times screen-space (the SSAO buffer itself
+    // where the material has no occlusion map, and on the sky, where both are 1).
+    color = vec3(sky ? 1.0 : g2.a);
+#if HAS_AO
+    color *= texture(u_ao, pixel_center_uv(pixel, size)).r;
+#endif
 #elif VIEW == VIEW_NONE
     color = sky ? vec3(0.0) : g2.rgb + g0.rgb;
 #else
     if (!sky) {
         vec3 position = world_position_from_depth(pixel_center_uv(pixel, size), depth, u_inverse_view_projection);
         Terms t = shade(g0, g1, g2, position, pixel, size);
-#if VIEW == VIEW_ALL
+#if VIEW == VIEW_ALL || VIEW == VIEW_SSR || VIEW == VIEW_SSR_CONFIDENCE
+        // (the SSR views are lit here, kept as history, then replaced by engine/render/ssr.py)
         color = g2.rgb + t.direct + t.diffuse + t.specular;
 #elif VIEW == VIEW_DIRECT
         color = g2.rgb + t.direct;
@@ -188,14 +212,15 @@ void main() {
         color = vec3(t.dfg, 0.0);
 #elif VIEW == VIEW_SPECULAR_OCCLUSION
         color = vec3(t.specular_occlusion);
-#elif VIEW == VIEW_AO
-        color = vec3(t.ao);
 #elif VIEW == VIEW_SHADOW
         color = vec3(t.shadow);
 #elif VIEW == VIEW_CASCADES
         color = cascade_tint(t.cascade) * (0.4 + 0.6 * t.shadow);
 #else
 #error "unknown VIEW"
+#endif
+#if HAS_AO && AO_FINAL && (VIEW == VIEW_ALL || VIEW == VIEW_DIRECT || VIEW == VIEW_DIRECT_DIFFUSE || VIEW == VIEW_IBL_DIFFUSE || VIEW == VIEW_IBL_SPECULAR)
+        color *= texture(u_ao, pixel_center_uv(pixel, size)).r;
 #endif
     }
 #endif
