@@ -81,6 +81,11 @@ class Loop:
                 return end - start
         raise RuntimeError("the edit was never picked up")
 
+    def take_handled(self) -> list[float]:
+        """The write -> handled delays recorded since the last call."""
+        out, self.to_handler = self.to_handler, []
+        return out
+
     def close(self) -> None:
         self.reload.stop()
         self.app.close()
@@ -134,10 +139,11 @@ def main() -> None:
         for _ in range(5):
             loop.frame()
         frame_ms = 1e3 * statistics.median(loop.frame_times[-5:])
-        rows.append(("shader edit, demo", shader_case(loop, shaders, args.edits), frame_ms))
+        rows.append(("shader edit, demo", shader_case(loop, shaders, args.edits), frame_ms, loop.take_handled()))
         rows.append(("attribute edit, demo", attribute_case(
             loop, demo, r"double3 xformOp:translate = \([^)]*\)",
-            lambda i: f"double3 xformOp:translate = ({-4 + 0.01 * i}, 0, 0)", args.edits), frame_ms))
+            lambda i: f"double3 xformOp:translate = ({-4 + 0.01 * i}, 0, 0)", args.edits), frame_ms,
+            loop.take_handled()))
         loop.close()
         if USD_WG.is_dir():
             vfx = work / "intent-vfx"
@@ -149,18 +155,21 @@ def main() -> None:
             frame_ms = 1e3 * statistics.median(loop.frame_times[-5:])
             rows.append(("attribute edit, teapotScene_layout", attribute_case(
                 loop, layout, r"double3 xformOp:translate = \(0\.7, 0, 0\)",
-                lambda i: f"double3 xformOp:translate = (0.7, {0.01 * i}, 0)", args.edits), frame_ms))
+                lambda i: f"double3 xformOp:translate = (0.7, {0.01 * i}, 0)", args.edits), frame_ms,
+                loop.take_handled()))
             loop.close()
     machine = f"{platform.machine()}, Python {platform.python_version()}, {ctx.info['GL_RENDERER']}"
     if args.markdown:
         print(f"Machine: {machine}; frames {args.size}; {args.edits} edits per case; debounce 50 ms\n")
-        print("| case | median latency (ms) | max (ms) | frame time (ms) |")
-        print("|---|---|---|---|")
-        for name, values, frame in rows:
-            print(f"| {name} | {1e3 * statistics.median(values):.0f} | {1e3 * max(values):.0f} | {frame:.0f} |")
+        print("| case | write -> frame shown, median (ms) | max (ms) | write -> reload handled, median (ms) "
+              "| frame time (ms) |")
+        print("|---|---|---|---|---|")
+        for name, values, frame, handled in rows:
+            print(f"| {name} | {1e3 * statistics.median(values):.0f} | {1e3 * max(values):.0f} | "
+                  f"{1e3 * statistics.median(handled):.0f} | {frame:.0f} |")
     else:
         print(machine)
-        for name, values, frame in rows:
+        for name, values, frame, _handled in rows:
             print(f"{name:>36}: median {1e3 * statistics.median(values):6.0f} ms, max {1e3 * max(values):6.0f} ms "
                   f"(frame {frame:.0f} ms)")
 
