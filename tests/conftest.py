@@ -8,6 +8,7 @@ import moderngl
 import pytest
 
 from engine.render.gpu import create_context
+from engine.render.shaders import ShaderLibrary
 
 
 @pytest.fixture(scope="session")
@@ -16,6 +17,14 @@ def gl_ctx() -> Iterator[moderngl.Context]:
     ctx = create_context()
     yield ctx
     ctx.release()
+
+
+@pytest.fixture(scope="module")
+def shaders(gl_ctx: moderngl.Context) -> Iterator[ShaderLibrary]:
+    """A shader library over the shipped shaders, one per test module (programs compile once)."""
+    library = ShaderLibrary(gl_ctx)
+    yield library
+    library.release()
 
 
 @pytest.fixture(scope="session", autouse=True)

@@ -30,13 +30,6 @@ from engine.world import World
 # -- fixtures ----------------------------------------------------------------------------------
 
 
-@pytest.fixture(scope="module")
-def shaders(gl_ctx: moderngl.Context) -> Iterator[ShaderLibrary]:
-    library = ShaderLibrary(gl_ctx)
-    yield library
-    library.release()
-
-
 @pytest.fixture
 def renderer(gl_ctx: moderngl.Context, shaders: ShaderLibrary) -> Iterator[Renderer]:
     r = Renderer(gl_ctx, (64, 64), shaders)

@@ -30,13 +30,6 @@ BOX_MIN = np.array([-0.5, 0.0, -0.5])
 BOX_MAX = np.array([0.5, 1.2, 0.5])
 
 
-@pytest.fixture(scope="module")
-def shaders(gl_ctx: moderngl.Context) -> Iterator[ShaderLibrary]:
-    library = ShaderLibrary(gl_ctx)
-    yield library
-    library.release()
-
-
 @pytest.fixture
 def renderer(gl_ctx: moderngl.Context, shaders: ShaderLibrary) -> Iterator[Renderer]:
     r = Renderer(gl_ctx, SIZE, shaders)

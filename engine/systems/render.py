@@ -39,6 +39,7 @@ from engine.components.render import (
     DirectionalLight,
     Environment,
     Material,
+    MeshData,
     MeshRenderer,
     PointInstances,
 )
@@ -151,17 +152,22 @@ class RenderSystem:
         key = env.texture if texture is not None else None
         return EnvironmentData(key=key, texture=texture, radiance=radiance, from_world=rotation.T.copy())
 
+    def _mesh(self, world: World, key: str, users: str) -> MeshData | None:
+        """World.meshes[key], or None with one warning per missing key."""
+        mesh = world.meshes.get(key)
+        if mesh is None and key not in self._warned_meshes:
+            log.warning("no mesh %r in world %s: %s are not drawn", key, world.name, users)
+            self._warned_meshes.add(key)
+        return mesh
+
     def _draws(self, world: World) -> list[Draw]:
         default = world.materials.get(DEFAULT_MATERIAL) or Material()
         out = []
         for _entity, (renderer, transform) in world.get_components(MeshRenderer, Transform):
             if not renderer.visible:
                 continue
-            mesh = world.meshes.get(renderer.mesh)
+            mesh = self._mesh(world, renderer.mesh, "entities using it")
             if mesh is None:
-                if renderer.mesh not in self._warned_meshes:
-                    log.warning("no mesh %r in world %s: entities using it are not drawn", renderer.mesh, world.name)
-                    self._warned_meshes.add(renderer.mesh)
                 continue
             material = world.materials.get(renderer.material, default)
             out.append(
@@ -179,11 +185,8 @@ class RenderSystem:
                 continue
             matrix = world.transforms.world_matrix(transform.row)
             for index, batch in enumerate(instancer.batches):
-                mesh = world.meshes.get(batch.mesh)
+                mesh = self._mesh(world, batch.mesh, "instances of it")
                 if mesh is None:
-                    if batch.mesh not in self._warned_meshes:
-                        log.warning("no mesh %r in world %s: instances of it are not drawn", batch.mesh, world.name)
-                        self._warned_meshes.add(batch.mesh)
                     continue
                 material = world.materials.get(batch.material, default)
                 out.append(
