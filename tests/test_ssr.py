@@ -429,7 +429,8 @@ def test_ssr_is_a_default_effect_with_checked_settings() -> None:
     assert ssr.REFLECTION == lighting.SCREEN_REFLECTIONS
     d = ssr.defines(SSR(mode="stochastic", rays=32, max_steps=64, refine_steps=3))
     assert d["MODE"] == "MODE_STOCHASTIC" and d["RAYS"] == 32 and d["MAX_STEPS"] == 64 and d["REFINE_STEPS"] == 3
-    for bad in (SSR(mode="hiz"), SSR(stride=0.5), SSR(thickness=0), SSR(max_roughness=0.2, fade_roughness=0.3)):
+    bad_settings = (SSR(mode="hiz"), SSR(tracer="cone"), SSR(stride=0.5), SSR(thickness=0))
+    for bad in (*bad_settings, SSR(max_roughness=0.2, fade_roughness=0.3)):
         with pytest.raises(ValueError, match="SSR"):
             ssr.defines(bad)
     name, field, value = parse_override("ssr.stride=8")
@@ -458,3 +459,134 @@ def test_usd_authors_ssr_settings(tmp_path) -> None:
         assert settings.stride == 8.0 and settings.refine_steps == 2
     finally:
         world.close()
+
+
+# -- temporal accumulation of the stochastic mode ------------------------------------------------
+
+TEMPORAL_SIZE = 64
+#: SSR.temporal_clip default.
+CLIP = SSR().temporal_clip
+
+
+def glossy_scene(settings: SSR, red_at: float = -0.5) -> World:
+    """The mirror scene at roughness 0.25, its red box centred at x = `red_at`."""
+    lo, hi, radiance = BOXES[0]
+    shift = np.array([red_at + 0.5, 0.0, 0.0])
+    world = mirror_scene((0.3, 1.5, 5.0), settings, boxes=[(lo + shift, hi + shift, radiance), BOXES[1]])
+    world.materials["mirror"].roughness = 0.25
+    return world
+
+
+def premultiplied(r: Renderer) -> np.ndarray:
+    b = read_ssr(r)
+    return b[..., :3] * b[..., 3:]
+
+
+def relative_error(got: np.ndarray, reference: np.ndarray, mask: np.ndarray) -> float:
+    return float(np.abs(got[mask] - reference[mask]).mean() / np.abs(reference[mask]).mean())
+
+
+def move_red_box(world: World, x: float) -> None:
+    box = world.entity("/box0")
+    assert box is not None
+    t = world.component(box, Transform)
+    t.translation = (x, t.translation[1], t.translation[2])
+    update_transforms(world)
+
+
+@pytest.fixture
+def small_renderer(gl_ctx: moderngl.Context, shaders: ShaderLibrary) -> Iterator[Renderer]:
+    r = Renderer(gl_ctx, (TEMPORAL_SIZE, TEMPORAL_SIZE), shaders)
+    yield r
+    r.release()
+
+
+def frames(renderer: Renderer, world: World, n: int, system: RenderSystem | None = None) -> RenderSystem:
+    system = system or RenderSystem(renderer)
+    for _ in range(n):
+        system.process(world, 0.0)
+    return system
+
+
+def test_temporal_accumulation_converges_toward_the_512_ray_reference(small_renderer: Renderer) -> None:
+    trace = {"stride": 2.0, "max_steps": 48, "fade_edge": 0.0, "mode": "stochastic"}
+    frames(small_renderer, glossy_scene(SSR(rays=512, temporal=False, **trace)), 2)
+    reference = premultiplied(small_renderer)
+    mask = reference.max(axis=-1) > 0.05
+    assert mask.sum() > 100, "the floor reflects the boxes"
+    frames(small_renderer, glossy_scene(SSR(rays=2, temporal=False, **trace)), 2)
+    single = relative_error(premultiplied(small_renderer), reference, mask)
+    world = glossy_scene(SSR(rays=2, temporal=True, **trace))
+    system = frames(small_renderer, world, 24)
+    accumulated = relative_error(premultiplied(small_renderer), reference, mask)
+    assert np.isfinite(read_ssr(small_renderer)).all()
+    assert accumulated < 0.5 * single, (single, accumulated)
+    # The box moves by half its width: two frames later (one for the lit history to show it), the
+    # clipped accumulation is within 1.5x a single frame's error of the new reference (the stale
+    # reflection does not linger); without the clip (100 sigma) it still shows the old reflection.
+    move_red_box(world, -1.0)
+    errors = {}
+    for clip in (CLIP, 100.0):
+        if clip != CLIP:
+            world = glossy_scene(SSR(rays=2, temporal=True, temporal_clip=clip, **trace))
+            system = frames(small_renderer, world, 24)
+            move_red_box(world, -1.0)
+        frames(small_renderer, world, 2, system)
+        errors[clip] = premultiplied(small_renderer)
+    frames(small_renderer, glossy_scene(SSR(rays=512, temporal=False, **trace), red_at=-1.0), 2)
+    moved = premultiplied(small_renderer)
+    changed = mask | (moved.max(axis=-1) > 0.05)
+    clipped = relative_error(errors[CLIP], moved, changed)
+    assert clipped < 1.5 * single, (single, clipped)
+    # Where the reflection changed, the unclipped accumulation still shows most of the old one.
+    stale = np.abs(moved - reference).max(axis=-1) > 0.25
+    assert stale.sum() > 30
+    clipped_stale = relative_error(errors[CLIP], moved, stale)
+    unclipped_stale = relative_error(errors[100.0], moved, stale)
+    assert unclipped_stale > 1.75 * clipped_stale, (clipped_stale, unclipped_stale)
+
+
+def test_temporal_settings_are_checked_and_only_apply_to_the_stochastic_mode() -> None:
+    assert ssr.temporal(SSR(mode="stochastic")) and not ssr.temporal(SSR()) and not ssr.temporal(
+        SSR(mode="stochastic", temporal=False)
+    )
+    assert ssr.blend_weight(0.1, 0) == 1.0 and ssr.blend_weight(0.1, 3) == 0.25 and ssr.blend_weight(0.1, 50) == 0.1
+    for bad in (SSR(temporal_alpha=0.0), SSR(temporal_alpha=1.5), SSR(temporal_clip=0.0)):
+        with pytest.raises(ValueError, match="SSR.temporal"):
+            ssr.defines(bad)
+
+
+def test_hiz_tracer_reflects_the_boxes_like_the_stride_1_dda(renderer: Renderer) -> None:
+    buffers = {}
+    for tracer in ("dda", "hiz"):
+        settings = SSR(tracer=tracer, stride=1, refine_steps=0, jitter=0.0, fade_edge=0.0, max_steps=256)
+        system = two_frames(renderer, mirror_scene((0.3, 1.5, 5.0), settings))
+        assert_mirror_image(renderer, system)
+        buffers[tracer] = read_ssr(renderer)
+    dda, hiz = (buffers[k][..., 3] > 0.5 for k in ("dda", "hiz"))
+    assert (dda != hiz).sum() <= 2, np.argwhere(dda != hiz).tolist()
+    both = dda & hiz
+    assert np.abs(buffers["dda"][both, :3] - buffers["hiz"][both, :3]).max() < 0.02
+    # It skips open space: with 32 iterations it finds every hit, where the DDA's 32 one-pixel
+    # steps stop short of the far half of the reflection.
+    found = {}
+    for tracer in ("dda", "hiz"):
+        settings = SSR(tracer=tracer, stride=1, refine_steps=0, jitter=0.0, fade_edge=0.0, fade_steps=0.0, max_steps=32)
+        two_frames(renderer, mirror_scene((0.3, 1.5, 5.0), settings))
+        found[tracer] = read_ssr(renderer)[..., 3] > 0.5
+    assert (found["hiz"] == dda).all()
+    assert found["dda"].sum() < 0.6 * dda.sum()
+
+
+def test_temporal_accumulation_restarts_after_a_resize(small_renderer: Renderer) -> None:
+    world = glossy_scene(SSR(mode="stochastic", rays=2, stride=2, max_steps=48, fade_edge=0.0))
+    system = frames(small_renderer, world, 4)
+    assert read_ssr(small_renderer)[..., 3].max() > 0.5
+    small_renderer.resize(48, 48)
+    system.process(world, 0.0)
+    assert (small_renderer._read(ssr.REFLECTION, 4, np.float16) == 0).all()  # no history: nothing
+    system.process(world, 0.0)  # the first frame with history is the accumulation's first
+    buffer = small_renderer._read(ssr.REFLECTION, 4, np.float16).astype(np.float32)
+    raw = small_renderer._read(ssr.RAW, 4, np.float16).astype(np.float32)
+    assert np.isfinite(buffer).all() and buffer[..., 3].max() > 0.5
+    np.testing.assert_allclose(buffer[..., 3], raw[..., 3], atol=2e-3)

@@ -7,11 +7,13 @@ and its error: the mean absolute difference of the lit HDR frame against a refer
 pixels where either has a reflection (confidence > 0), relative to the reference's mean there.
 Strides are compared with stride 1 and 8 refinement steps, each with max_steps = --reach / stride
 (so that every stride marches as far across the screen); glossy modes with the stochastic mode at
---reference-rays rays (default settings otherwise). Each configuration renders --settle frames
+--reference-rays rays without temporal accumulation (default settings otherwise); the temporal
+stochastic rows are read after --temporal-frames frames. Each configuration renders --settle frames
 first, so that its history (and the reflections of reflections it holds) has settled.
 
     python tools/bench_ssr.py [SCENE] [--size 1280x720] [--rounds 5] [--reference-rays 512]
-        [--glossy-rays 16,128] [--roughness-offset 0.3] [--only strides|glossy]
+        [--glossy-rays 16,128] [--temporal-rays 2,4,8] [--temporal-frames 30] [--roughness-offset 0.3]
+        [--only strides|glossy]
 """
 
 from __future__ import annotations
@@ -39,6 +41,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--reach", type=float, default=512.0, help="pixels every stride's max_steps reach")
     parser.add_argument("--reference-rays", type=int, default=512)
     parser.add_argument("--glossy-rays", default="16,128", help="stochastic ray counts to time")
+    parser.add_argument("--temporal-rays", default="2,4,8", help="ray counts of the temporal stochastic mode")
+    parser.add_argument(
+        "--temporal-frames", type=int, default=30, help="frames accumulated before a temporal configuration is read"
+    )
     parser.add_argument("--roughness-offset", type=float, default=0.0, help="materials.roughness_offset")
     parser.add_argument("--only", choices=("strides", "glossy"), default=None, help="run one table")
     args = parser.parse_args(argv)
@@ -65,12 +71,12 @@ def main(argv: list[str] | None = None) -> int:
     system = RenderSystem(renderer)
     base = world.try_component(camera, SSR) or SSR()
 
-    def run(settings: SSR | None, rounds: int) -> dict[str, Any]:
+    def run(settings: SSR | None, rounds: int, settle: int | None = None) -> dict[str, Any]:
         if world.try_component(camera, SSR) is not None:
             world.remove_component(camera, SSR)
         if settings is not None:
             world.add_component(camera, settings)
-        for _ in range(args.settle):
+        for _ in range(args.settle if settle is None else settle):
             system.process(world, 0.0)
         frames, gpu_ssr, gpu_history = [], [], []
         for _ in range(rounds):
@@ -124,33 +130,51 @@ def main(argv: list[str] | None = None) -> int:
             rows.append((label, result, error(result, stride_ref)))
 
     glossy: list[tuple[str, dict[str, Any], float]] = []
+    versus_brute: dict[str, float] = {}
+    most = 0
     if args.only != "strides":
-        glossy_ref = run(replace(base, mode="stochastic", rays=args.reference_rays), 1)
+        glossy_ref = run(replace(base, mode="stochastic", rays=args.reference_rays, temporal=False), 1)
         glossy.append((f"stochastic, {args.reference_rays} rays (reference)", glossy_ref, 0.0))
         glossy.append(("mip (default settings)", run(replace(base), args.rounds), 0.0))
         for rays in (int(v) for v in args.glossy_rays.split(",") if v):
-            result = run(replace(base, mode="stochastic", rays=rays), args.rounds)
+            result = run(replace(base, mode="stochastic", rays=rays, temporal=False), args.rounds)
             glossy.append((f"stochastic, {rays} rays", result, 0.0))
+        for rays in (int(v) for v in args.temporal_rays.split(",") if v):
+            # The accumulation is read after --temporal-frames frames (timed frames included).
+            settings = replace(base, mode="stochastic", rays=rays, temporal=True)
+            result = run(settings, args.rounds, settle=max(args.temporal_frames - 2 * args.rounds, 0))
+            label = f"stochastic, {rays} rays, temporal (alpha {settings.temporal_alpha}, "
+            label += f"clip {settings.temporal_clip})"
+            glossy.append((label, result, 0.0))
         glossy = [(label, result, error(result, glossy_ref)) for label, result, _ in glossy]
+        # The bar's own comparison: each glossy mode against the most brute-force rays timed.
+        most = max((int(v) for v in args.glossy_rays.split(",") if v), default=0)
+        brute = next((r for label, r, _ in glossy if label == f"stochastic, {most} rays"), None)
+        if brute is not None:
+            versus_brute = {label: error(result, brute) for label, result, _ in glossy}
 
     def gpu(ms: float) -> str:
         # GL_TIME_ELAPSED reads back through a 32-bit counter here: 2^32 ns = 4295 ms saturates.
         return f"≥ {ms:.0f} (saturated)" if ms >= 4294.0 else f"{ms:.1f}"
 
-    def table(title: str, entries: list[tuple[str, dict[str, Any], float]], against: str) -> list[str]:
+    def table(
+        title: str, entries: list[tuple[str, dict[str, Any], float]], against: str, second: dict[str, float]
+    ) -> list[str]:
+        extra = f" | error against {most} rays" if second else ""
         out = [
             f"**{title}** (error against {against})",
             "",
             "| configuration | frame ms | ssr pass ms (GPU) | history ms (GPU) | added ms | frame / no SSR "
-            "| mean error |",
-            "|---|---:|---:|---:|---:|---:|---:|",
-            f"| no SSR | {none['frame']:.1f} | – | – | – | 1.00 | – |",
+            f"| mean error{extra} |",
+            "|---|---:|---:|---:|---:|---:|---:|" + ("---:|" if second else ""),
+            f"| no SSR | {none['frame']:.1f} | – | – | – | 1.00 | –{' | –' if second else ''} |",
         ]
         for label, result, err in entries:
             added = result["frame"] - none["frame"]
+            tail = f" | {100 * second[label]:.2f} %" if second else ""
             out.append(
                 f"| {label} | {result['frame']:.1f} | {gpu(result['ssr'])} | {gpu(result['history'])} | "
-                f"{added:.1f} | {result['frame'] / none['frame']:.2f} | {100 * err:.2f} % |"
+                f"{added:.1f} | {result['frame'] / none['frame']:.2f} | {100 * err:.2f} %{tail} |"
             )
         return out
 
@@ -162,9 +186,9 @@ def main(argv: list[str] | None = None) -> int:
         + ".",
     ]
     if rows:
-        lines += ["", *table("Strides", rows, "stride 1 with 8 refinement steps")]
+        lines += ["", *table("Strides", rows, "stride 1 with 8 refinement steps", {})]
     if glossy:
-        lines += ["", *table("Glossy", glossy, f"{args.reference_rays} stochastic rays")]
+        lines += ["", *table("Glossy", glossy, f"{args.reference_rays} stochastic rays", versus_brute)]
     print("\n".join(lines))
     renderer.release()
     world.close()

@@ -260,7 +260,9 @@ class SSR:
     into the lit HDR history (engine/render/history.py), read at a mip level that widens with
     roughness. Where it hit, that radiance replaces the prefiltered environment as the split sum's
     specular radiance, blended by the confidence (the product of the fades). The first frame, a
-    resize or a camera change have no history: the environment alone. Fields marked compile-time
+    resize or a camera change have no history: the environment alone. The stochastic mode's result
+    is accumulated over frames (``temporal``), and ``tracer`` can swap the DDA for a
+    hierarchical-Z march over a min-depth pyramid. Fields marked compile-time
     reach ssr.comp as #defines; the others are per-frame uniforms. Remove the component to disable.
     """
 
@@ -269,6 +271,11 @@ class SSR:
     GGX lobe's footprint is wider (the seed's roughness-to-mip lookup). ``stochastic``: ``rays``
     rays per pixel with directions importance-sampled from the GGX distribution of visible normals
     (Heitz 2018), averaged: the brute-force reference. Compile-time. Default mip."""
+    tracer: str = "dda"
+    """``dda``: the strided perspective-correct DDA (McGuire & Mara 2014; stride, jitter).
+    ``hiz``: hierarchical-Z, skipping empty space with a min-depth pyramid of the depth buffer
+    (after Uludag 2014) and testing single pixels near a surface: the stride-1 DDA's hits without
+    its cost over open space (stride and jitter unused). Compile-time. Default dda."""
     stride: float = 4.0
     """Pixels between two depth tests along the ray's major screen axis. Default 4, range [1, 64]."""
     max_steps: int = 96
@@ -303,6 +310,18 @@ class SSR:
     [0, max_roughness]."""
     rays: int = 16
     """Rays per pixel in the stochastic mode, count. Compile-time. Default 16, range [1, 1024]."""
+    temporal: bool = True
+    """Stochastic mode only: accumulate the reflection over frames, the reprojected accumulation
+    clipped to this frame's 3x3 neighbourhood (Salvi 2016 variance clipping, after Karis 2014) so
+    that a stale reflection does not linger. Reset with the history (first frame, resize, camera
+    cut). Default on; ignored by the mip mode."""
+    temporal_alpha: float = 0.1
+    """Weight of the new frame in the temporal blend (a running mean until 1 / alpha frames are
+    accumulated), fraction. Default 0.1 (Karis 2014), range (0, 1] (1: no accumulation)."""
+    temporal_clip: float = 1.0
+    """Half-width of the clipping box around the neighbourhood's mean, standard deviations.
+    Default 1 (Salvi 2016's gamma; tests/test_ssr.py found 1 both closer to the reference and less
+    stale than 1.25 at 2 rays), range (0, 100] (large: almost no clipping)."""
 
 
 #: settings name (as used by --set and by USD's ``engine:<name>:<field>``) -> settings class

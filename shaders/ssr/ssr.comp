@@ -22,6 +22,7 @@
 // Defines (from engine/render/ssr.py, built from the SSR settings):
 //   LOCAL_SIZE     work-group edge in pixels
 //   MODE           MODE_MIP or MODE_STOCHASTIC
+//   TRACER         TRACER_DDA (strided DDA) or TRACER_HIZ (min-depth pyramid)
 //   MAX_STEPS      most depth tests per ray
 //   REFINE_STEPS   bisection steps after a crossing
 //   RAYS           rays per pixel (MODE_STOCHASTIC)
@@ -56,6 +57,10 @@ uniform float u_fade_facing;             // cosine
 uniform float u_max_roughness;           // perceptual
 uniform float u_fade_roughness;          // perceptual
 uniform float u_history_lods;            // mip levels of the history - 1
+#if TRACER == TRACER_HIZ
+uniform sampler2D u_hiz;                 // min-depth pyramid (hiz.comp), depth buffer values
+uniform int u_hiz_levels;                // its mip levels
+#endif
 
 // Positive view depth (metres) of the depth buffer at `p`; "infinitely far" where nothing was drawn,
 // so that no ray is ever behind the sky.
@@ -96,6 +101,40 @@ float edge_fade(vec2 uv) {
     return clamp(min(e.x, e.y) / u_fade_edge, 0.0, 1.0);
 }
 
+// The end of a trace that found a crossing between march positions `s_prev` (in front of the
+// surface) and `s` (behind it), in pixels along the major axis from `p0`, at iteration `i`:
+// REFINE_STEPS bisections, the back-face correction, the hit pixel and the march's progress.
+bool finish(float s_prev, float s, int i, vec2 p0, vec2 dp, float q0, float dq, float k0, float dk, vec3 origin,
+            vec3 dir, ivec2 size, out ivec2 hit, out float progress) {
+    // Bisection between the last step in front of the surface and this one behind it.
+    float lo = s_prev;
+    float hi = s;
+    for (int r = 0; r < REFINE_STEPS; ++r) {
+        float mid = 0.5 * (lo + hi);
+        float d_mid = -(q0 + dq * mid) / (k0 + dk * mid);
+        // (never back into the first pixel: the ray's own surface is no hit)
+        if (mid >= 1.0 && d_mid > scene_depth(ivec2(p0 + dp * mid))) {
+            hi = mid;
+        } else {
+            lo = mid;
+        }
+    }
+    hit = ivec2(p0 + dp * hi);
+    if (dot(u_view_rotation * texelFetch(u_normal_metallic, hit, 0).xyz, dir) > 0.0) {
+        // A back face: at a convex edge the crossing may sit up to a pixel before `hi`, on
+        // the face the ray really hits (the refinement's last interval is half a pixel).
+        float back = max(hi - 1.0, 1.0);
+        ivec2 before = ivec2(p0 + dp * back);
+        float d_back = -(q0 + dq * back) / (k0 + dk * back);
+        if (abs(d_back - scene_depth(before)) < u_thickness) {
+            hit = before;
+        }
+    }
+    float travelled = length(view_position(hit, size) - origin);
+    progress = max(float(i + 1) / float(MAX_STEPS), travelled / u_max_distance);
+    return true;
+}
+
 // McGuire & Mara 2014, traceScreenSpaceRay, in positive view depths and without the axis permute
 // (the step is normalised by the major axis instead). `origin` and unit `dir` in view space.
 // Returns whether it hit; `hit` is the hit pixel (GL orientation), `progress` the fraction of the
@@ -124,6 +163,64 @@ bool trace(vec3 origin, vec3 dir, float jitter, ivec2 size, out ivec2 hit, out f
     float dk = (k1 - k0) / major;
     vec2 bounds = vec2(size);
 
+#if TRACER == TRACER_HIZ
+    // Hierarchical-Z (after Uludag 2014, GPU Pro 5, on McGuire & Mara's parameterisation): the
+    // pixels s_prev + 1 .. s_prev + 2^level along the major axis are skipped at once when the
+    // ray's depth over them (monotonic: the larger of its ends) is in front of the nearest depth of
+    // the min-depth pyramid's texels that cover them (at most 2x2 at that level): then no pixel
+    // among them can pass the DDA's crossing test, and the level goes up; otherwise it goes down. At
+    // level 0 one pixel is tested as the stride-1 DDA does, so the hits are the stride-1 DDA's (no
+    // jitter, no stride). MAX_STEPS counts the iterations, level changes included.
+    float s_prev = 0.0;
+    float d_prev = -origin.z;
+    int level = 0;
+    for (int i = 0; i < MAX_STEPS; ++i) {
+        float s = s_prev + exp2(float(level));
+        if (level > 0) {
+            float s_end = min(s, major);
+            vec2 b = p0 + dp * s_end;
+            if (s_end <= s_prev + 1.0 || any(lessThan(b, vec2(0.0))) || any(greaterThanEqual(b, bounds))) {
+                level -= 1;
+                continue;
+            }
+            vec2 a = p0 + dp * (s_prev + 1.0);
+            ivec2 cells = textureSize(u_hiz, level) - 1;
+            ivec2 lo = min(ivec2(min(a, b)) >> level, cells);
+            ivec2 hi = min(min(ivec2(max(a, b)) >> level, cells), lo + 1);
+            float z = min(min(texelFetch(u_hiz, lo, level).r, texelFetch(u_hiz, ivec2(hi.x, lo.y), level).r),
+                          min(texelFetch(u_hiz, ivec2(lo.x, hi.y), level).r, texelFetch(u_hiz, hi, level).r));
+            float nearest = z >= 1.0 ? 1e30 : u_depth_params.y / (z * 2.0 - 1.0 + u_depth_params.x);
+            float d_end = -(q0 + dq * s_end) / (k0 + dk * s_end);
+            if (max(d_prev, d_end) < nearest) {
+                s_prev = s_end;
+                d_prev = d_end;
+                if (s_end >= major) {
+                    break;
+                }
+                level = min(level + 1, u_hiz_levels - 1);
+            } else {
+                level -= 1;
+            }
+            continue;
+        }
+        if (s > major) {
+            break;
+        }
+        vec2 p = p0 + dp * s;
+        if (any(lessThan(p, vec2(0.0))) || any(greaterThanEqual(p, bounds))) {
+            break;
+        }
+        float d_ray = -(q0 + dq * s) / (k0 + dk * s);
+        float d_scene = scene_depth(ivec2(p));
+        if (max(d_prev, d_ray) > d_scene && min(d_prev, d_ray) < d_scene + u_thickness) {
+            return finish(s_prev, s, i, p0, dp, q0, dq, k0, dk, origin, dir, size, hit, progress);
+        }
+        s_prev = s;
+        d_prev = d_ray;
+        level = min(1, u_hiz_levels - 1);
+    }
+    return false;
+#else
     float s_prev = 0.0;
     float d_prev = -origin.z;
     float scene_prev = scene_depth(ivec2(p0));
@@ -171,39 +268,14 @@ bool trace(vec3 origin, vec3 dir, float jitter, ivec2 size, out ivec2 hit, out f
             }
         }
         if (found) {
-            // Bisection between the last step in front of the surface and this one behind it.
-            float lo = s_prev;
-            float hi = s;
-            for (int r = 0; r < REFINE_STEPS; ++r) {
-                float mid = 0.5 * (lo + hi);
-                float d_mid = -(q0 + dq * mid) / (k0 + dk * mid);
-                // (never back into the first pixel: the ray's own surface is no hit)
-                if (mid >= 1.0 && d_mid > scene_depth(ivec2(p0 + dp * mid))) {
-                    hi = mid;
-                } else {
-                    lo = mid;
-                }
-            }
-            hit = ivec2(p0 + dp * hi);
-            if (dot(u_view_rotation * texelFetch(u_normal_metallic, hit, 0).xyz, dir) > 0.0) {
-                // A back face: at a convex edge the crossing may sit up to a pixel before `hi`, on
-                // the face the ray really hits (the refinement's last interval is half a pixel).
-                float back = max(hi - 1.0, 1.0);
-                ivec2 before = ivec2(p0 + dp * back);
-                float d_back = -(q0 + dq * back) / (k0 + dk * back);
-                if (abs(d_back - scene_depth(before)) < u_thickness) {
-                    hit = before;
-                }
-            }
-            float travelled = length(view_position(hit, size) - origin);
-            progress = max(float(i + 1) / float(MAX_STEPS), travelled / u_max_distance);
-            return true;
+            return finish(s_prev, s, i, p0, dp, q0, dq, k0, dk, origin, dir, size, hit, progress);
         }
         s_prev = s;
         d_prev = d_ray;
         scene_prev = d_scene;
     }
     return false;
+#endif
 }
 
 // Radiance and weight of a ray from view position `origin` along unit view `dir`, reading the
