@@ -498,3 +498,30 @@ def test_two_renderers_share_a_context_independently(gl_ctx: moderngl.Context, s
     assert (a.read_hdr() == [1, 0, 0]).all() and (b.read_hdr() == [0, 0, 1]).all()
     a.release()
     b.release()
+
+
+def test_entities_sharing_a_mesh_become_one_instanced_draw_that_looks_the_same(
+    renderer: Renderer, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import engine.systems.render as render_system
+
+    world = camera_world(eye=(0.0, 2.0, 9.0), target=(0.0, 0.0, 0.0))
+    add_sun(world, (0.4, 1.0, 0.6))
+    world.meshes["ball"] = geometry.uv_sphere(0.8, 24, 12)
+    world.materials["red"] = Material(diffuse_color=(0.8, 0.2, 0.1), roughness=0.5)
+    for i, x in enumerate((-3.0, -1.0, 1.0)):
+        world.spawn(f"/ball{i}", MeshRenderer("ball", "red"), translation=(x, 0.0, 0.0))
+    world.spawn("/mirrored", MeshRenderer("ball", "red"), translation=(3.0, 0.0, 0.0), scale=(-1.0, 1.0, 1.0))
+    system = render_world(renderer, world)
+    batched = renderer.read_hdr()
+    assert system.last_frame is not None
+    draws = system.last_frame.draws
+    instanced = [d for d in draws if d.instances is not None]
+    assert len(instanced) == 1 and len(instanced[0].instances) == 3  # the mirrored copy is drawn apart
+    assert len(draws) == 2
+
+    monkeypatch.setattr(render_system, "BATCH_MIN", 10**9)  # every entity its own draw
+    render_world(renderer, world)
+    separate = renderer.read_hdr()
+    assert np.abs(batched - separate).max() < 1e-3
+    assert batched[..., 0].max() > 0.1  # the balls are there

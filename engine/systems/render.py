@@ -50,6 +50,9 @@ from engine.world import World
 
 log = logging.getLogger(__name__)
 
+#: Entities sharing a mesh and its materials are drawn as one instanced draw from this many on.
+BATCH_MIN = 2
+
 
 class RenderSystem:
     """Draws `world` with `renderer` once per process() call."""
@@ -57,6 +60,8 @@ class RenderSystem:
     def __init__(self, renderer: Renderer) -> None:
         self.renderer = renderer
         self._warned_meshes: set[str] = set()
+        #: batch key -> (instance matrices, version) of the automatic instanced draws
+        self._batches: dict[str, tuple[np.ndarray, int]] = {}
         self._warned_textures: set[str] = set()
         #: The FrameData of the last process() call (for tools and tests).
         self.last_frame: FrameData | None = None
@@ -152,6 +157,16 @@ class RenderSystem:
         key = env.texture if texture is not None else None
         return EnvironmentData(key=key, texture=texture, radiance=radiance, from_world=rotation.T.copy())
 
+    def _batch_version(self, key: str, matrices: np.ndarray) -> int:
+        """A version for the instance matrices of batch `key`, bumped when they change (the GPU
+        copy is re-uploaded only then)."""
+        previous = self._batches.get(key)
+        if previous is not None and previous[0].shape == matrices.shape and np.array_equal(previous[0], matrices):
+            return previous[1]
+        version = previous[1] + 1 if previous is not None else 0
+        self._batches[key] = (matrices, version)
+        return version
+
     def _mesh(self, world: World, key: str, users: str) -> MeshData | None:
         """World.meshes[key], or None with one warning per missing key."""
         mesh = world.meshes.get(key)
@@ -163,23 +178,35 @@ class RenderSystem:
     def _draws(self, world: World) -> list[Draw]:
         default = world.materials.get(DEFAULT_MATERIAL) or Material()
         out = []
+        # Entities drawing the same mesh with the same materials become one instanced draw (USD's
+        # instanceable prims share a mesh key, so 494 teapots are one draw, not 494).
+        batches: dict[tuple[str, str, tuple[str, ...], bool], list[int]] = {}
         for _entity, (renderer, transform) in world.get_components(MeshRenderer, Transform):
             if not renderer.visible:
                 continue
-            mesh = self._mesh(world, renderer.mesh, "entities using it")
+            key = (renderer.mesh, renderer.material, tuple(renderer.materials or ()), renderer.double_sided)
+            batches.setdefault(key, []).append(transform.row)
+        store = world.transforms
+        for (mesh_key, material_key, group_keys, double_sided), rows in batches.items():
+            mesh = self._mesh(world, mesh_key, "entities using it")
             if mesh is None:
                 continue
-            material = world.materials.get(renderer.material, default)
-            out.append(
-                Draw(
-                    mesh_key=renderer.mesh,
-                    mesh=mesh,
-                    world=world.transforms.world_matrix(transform.row),
-                    material=material,
-                    materials=self._group_materials(world, renderer.materials, mesh.groups, material),
-                    double_sided=renderer.double_sided,
-                )
-            )
+            material = world.materials.get(material_key, default)
+            materials = self._group_materials(world, list(group_keys) or None, mesh.groups, material)
+            matrices = store.world_matrices(np.asarray(rows))
+            # One draw call has one winding: mirrored copies (negative determinant) are drawn apart.
+            mirrored = np.linalg.det(matrices[:, :3, :3]) < 0.0
+            if len(rows) < BATCH_MIN or mirrored.any():
+                singles = range(len(rows)) if len(rows) < BATCH_MIN else np.flatnonzero(mirrored)
+                for i in singles:
+                    out.append(Draw(mesh_key=mesh_key, mesh=mesh, world=matrices[i].astype(np.float64),
+                                    material=material, materials=materials, double_sided=double_sided))
+                matrices = matrices[~mirrored] if len(rows) >= BATCH_MIN else matrices[:0]
+            if len(matrices):
+                batch_key = f"auto:{mesh_key}:{material_key}:{','.join(group_keys)}:{double_sided}"
+                out.append(Draw(mesh_key=mesh_key, mesh=mesh, world=np.eye(4), material=material,
+                                materials=materials, double_sided=double_sided, instances=matrices,
+                                instance_key=batch_key, instance_version=self._batch_version(batch_key, matrices)))
         for entity, (instancer, transform) in world.get_components(PointInstances, Transform):
             if not instancer.visible:
                 continue
