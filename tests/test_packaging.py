@@ -28,6 +28,13 @@ def test_wheel_carries_shaders_scenes_and_py_typed(tmp_path: Path) -> None:
     assert shaders, "no shaders in the checkout"
     for rel in shaders:
         assert f"engine/_shaders/{rel}" in names, rel
-    assert "engine/_scenes/demo.usda" in names
+    scenes = {
+        p.relative_to(ROOT / "scenes").as_posix()
+        for p in (ROOT / "scenes").rglob("*")
+        if p.is_file() and p.suffix not in (".py", ".pyc")
+    }
+    assert "shaderballs.usda" in scenes  # the default scene and every asset it uses
+    for rel in scenes:
+        assert f"engine/_scenes/{rel}" in names, rel
     entry_points = next(n for n in names if n.endswith("entry_points.txt"))
     assert "speculum = engine.cli:main" in zipfile.ZipFile(wheel).read(entry_points).decode()
