@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -71,6 +71,9 @@ def Xform "World"
 """
 
 
+Running = tuple[App, SceneReloader]
+
+
 class Counter(Script):
     destroyed_calls: int = 0
 
@@ -110,101 +113,96 @@ def snapshot(world: World) -> dict[str, list[int]]:
 
 
 @pytest.fixture
+def running(scene: Path) -> Iterator[Running]:
+    """The scene open in an App whose hot reload watches it; stopped and closed afterwards."""
+    app, reloader = open_app(scene)
+    yield app, reloader
+    app.reload.stop()  # type: ignore[union-attr]
+    app.close()
+
+
+@pytest.fixture
 def scene(tmp_path: Path) -> Path:
     path = tmp_path / "scene.usda"
     path.write_text(scene_text())
     return path
 
 
-def test_attribute_edit_changes_that_component_and_keeps_every_other_object(scene: Path) -> None:
-    app, _ = open_app(scene)
+def test_attribute_edit_changes_that_component_and_keeps_every_other_object(scene: Path, running: Running) -> None:
+    app, _ = running
     world = app.world
-    try:
+    app.step(1 / 60)
+    a = world.entity("/World/A")
+    assert a is not None
+    before = snapshot(world)
+    from engine.scripts import Scripts
+
+    camera = world.entity("/World/Camera")
+    assert camera is not None
+    rotator = world.component(camera, Scripts).instances[0]
+    scene.write_text(scene_text(a_x=1.5, speed=20.0))
+    step_until(app, lambda: abs(world.component(a, Transform).translation.x - 1.5) < 1e-6)
+    assert snapshot(world) == before  # same entities, same component objects
+    assert world.component(camera, Scripts).instances[0] is rotator
+    assert rotator.speed == pytest.approx(20.0)  # the new parameter, in place
+
+
+def test_material_edit_updates_the_material_in_place(scene: Path, running: Running) -> None:
+    app, _ = running
+    world = app.world
+    a = world.entity("/World/A")
+    assert a is not None
+    key = world.component(a, MeshRenderer).material
+    material: Material = world.materials[key]
+    mesh = world.meshes[world.component(a, MeshRenderer).mesh]
+    scene.write_text(scene_text(roughness=0.9))
+    step_until(app, lambda: world.materials[key].roughness == pytest.approx(0.9))
+    assert world.materials[key] is material
+    assert world.meshes[world.component(a, MeshRenderer).mesh] is mesh  # not re-read into a new object
+
+
+def test_add_and_delete_prims(scene: Path, running: Running) -> None:
+    app, _ = running
+    world = app.world
+    b = world.entity("/World/B")
+    assert b is not None
+    counter = Counter()
+    attach(world, b, counter)
+    app.step(1 / 60)  # started
+    keep = snapshot(world)["/World/A"]
+    scene.write_text(scene_text(drop_b=True, extra=CUBE.format(name="C", x=-3.0)))
+    step_until(app, lambda: world.entity("/World/C") is not None and world.entity("/World/B") is None)
+    assert counter.destroyed_calls == 1
+    assert snapshot(world)["/World/A"] == keep
+    c = world.entity("/World/C")
+    assert c is not None and world.component(c, Transform).parent == world.entity("/World")
+    app.step(1 / 60)
+    assert counter.destroyed_calls == 1
+
+
+def test_a_truncated_file_keeps_the_last_good_scene(
+    scene: Path, running: Running, caplog: pytest.LogCaptureFixture
+) -> None:
+    app, reloader = running
+    world = app.world
+    before = snapshot(world)
+    text = scene_text(a_x=5.0)
+    scene.write_text(text[: len(text) // 2])
+    deadline = time.monotonic() + 2
+    while time.monotonic() < deadline and not any("refused" in r.getMessage() for r in caplog.records):
         app.step(1 / 60)
-        a = world.entity("/World/A")
-        assert a is not None
-        before = snapshot(world)
-        from engine.scripts import Scripts
-
-        camera = world.entity("/World/Camera")
-        assert camera is not None
-        rotator = world.component(camera, Scripts).instances[0]
-        scene.write_text(scene_text(a_x=1.5, speed=20.0))
-        step_until(app, lambda: abs(world.component(a, Transform).translation.x - 1.5) < 1e-6)
-        assert snapshot(world) == before  # same entities, same component objects
-        assert world.component(camera, Scripts).instances[0] is rotator
-        assert rotator.speed == pytest.approx(20.0)  # the new parameter, in place
-    finally:
-        app.reload.stop()  # type: ignore[union-attr]
-        app.close()
+        time.sleep(0.01)
+    errors = [r.getMessage() for r in caplog.records if "refused" in r.getMessage()]
+    assert errors and str(scene) in errors[0] and "line" in errors[0]
+    assert snapshot(world) == before
+    a = world.entity("/World/A")
+    assert a is not None and world.component(a, Transform).translation.x == 0.0
+    scene.write_text(text)  # the next good save recovers
+    step_until(app, lambda: world.component(a, Transform).translation.x == pytest.approx(5.0))
 
 
-def test_material_edit_updates_the_material_in_place(scene: Path) -> None:
-    app, _ = open_app(scene)
-    world = app.world
-    try:
-        a = world.entity("/World/A")
-        assert a is not None
-        key = world.component(a, MeshRenderer).material
-        material: Material = world.materials[key]
-        mesh = world.meshes[world.component(a, MeshRenderer).mesh]
-        scene.write_text(scene_text(roughness=0.9))
-        step_until(app, lambda: world.materials[key].roughness == pytest.approx(0.9))
-        assert world.materials[key] is material
-        assert world.meshes[world.component(a, MeshRenderer).mesh] is mesh  # not re-read into a new object
-    finally:
-        app.reload.stop()  # type: ignore[union-attr]
-        app.close()
-
-
-def test_add_and_delete_prims(scene: Path) -> None:
-    app, _ = open_app(scene)
-    world = app.world
-    try:
-        b = world.entity("/World/B")
-        assert b is not None
-        counter = Counter()
-        attach(world, b, counter)
-        app.step(1 / 60)  # started
-        keep = snapshot(world)["/World/A"]
-        scene.write_text(scene_text(drop_b=True, extra=CUBE.format(name="C", x=-3.0)))
-        step_until(app, lambda: world.entity("/World/C") is not None and world.entity("/World/B") is None)
-        assert counter.destroyed_calls == 1
-        assert snapshot(world)["/World/A"] == keep
-        c = world.entity("/World/C")
-        assert c is not None and world.component(c, Transform).parent == world.entity("/World")
-        app.step(1 / 60)
-        assert counter.destroyed_calls == 1
-    finally:
-        app.reload.stop()  # type: ignore[union-attr]
-        app.close()
-
-
-def test_a_truncated_file_keeps_the_last_good_scene(scene: Path, caplog: pytest.LogCaptureFixture) -> None:
-    app, reloader = open_app(scene)
-    world = app.world
-    try:
-        before = snapshot(world)
-        text = scene_text(a_x=5.0)
-        scene.write_text(text[: len(text) // 2])
-        deadline = time.monotonic() + 2
-        while time.monotonic() < deadline and not any("refused" in r.getMessage() for r in caplog.records):
-            app.step(1 / 60)
-            time.sleep(0.01)
-        errors = [r.getMessage() for r in caplog.records if "refused" in r.getMessage()]
-        assert errors and str(scene) in errors[0] and "line" in errors[0]
-        assert snapshot(world) == before
-        a = world.entity("/World/A")
-        assert a is not None and world.component(a, Transform).translation.x == 0.0
-        scene.write_text(text)  # the next good save recovers
-        step_until(app, lambda: world.component(a, Transform).translation.x == pytest.approx(5.0))
-    finally:
-        app.reload.stop()  # type: ignore[union-attr]
-        app.close()
-
-
-def test_twenty_saves_in_200_ms_are_one_or_two_reloads(scene: Path) -> None:
-    app, reloader = open_app(scene)
+def test_twenty_saves_in_200_ms_are_one_or_two_reloads(scene: Path, running: Running) -> None:
+    app, reloader = running
     world = app.world
     reloads: list[object] = []
     original = reloader.reload
@@ -215,41 +213,33 @@ def test_twenty_saves_in_200_ms_are_one_or_two_reloads(scene: Path) -> None:
         return result
 
     reloader.reload = counting  # type: ignore[method-assign]
-    try:
-        a = world.entity("/World/A")
-        assert a is not None
-        for i in range(20):
-            scene.write_text(scene_text(a_x=0.1 * (i + 1)))
-            app.step(1 / 60)
-            time.sleep(0.01)
-        step_until(app, lambda: world.component(a, Transform).translation.x == pytest.approx(2.0))
-        for _ in range(10):
-            app.step(1 / 60)
-            time.sleep(0.01)
-        assert 1 <= len(reloads) <= 2
-    finally:
-        app.reload.stop()  # type: ignore[union-attr]
-        app.close()
+    a = world.entity("/World/A")
+    assert a is not None
+    for i in range(20):
+        scene.write_text(scene_text(a_x=0.1 * (i + 1)))
+        app.step(1 / 60)
+        time.sleep(0.01)
+    step_until(app, lambda: world.component(a, Transform).translation.x == pytest.approx(2.0))
+    for _ in range(10):
+        app.step(1 / 60)
+        time.sleep(0.01)
+    assert 1 <= len(reloads) <= 2
 
 
-def test_scripts_named_by_a_prim_follow_its_engine_scripts(scene: Path) -> None:
+def test_scripts_named_by_a_prim_follow_its_engine_scripts(scene: Path, running: Running) -> None:
     from engine.scripts import Scripts
 
-    app, _ = open_app(scene)
+    app, _ = running
     world = app.world
-    try:
-        camera = world.entity("/World/Camera")
-        assert camera is not None
-        app.step(1 / 60)
-        first = world.component(camera, Scripts).instances[0]
-        text = scene_text().replace('engine:scripts = ["Rotator"]', 'engine:scripts = ["Rotator", "Orbit"]')
-        scene.write_text(text)
-        step_until(app, lambda: len(world.component(camera, Scripts).instances) == 2)
-        names = [type(s).__name__ for s in world.component(camera, Scripts).instances]
-        assert names == ["Rotator", "Orbit"]
-        assert first.destroyed  # the old instance got on_destroy; new ones were made from the spec
-        b = world.entity("/World/B")
-        assert b is not None and not world.has_component(b, Scripts)  # nobody else gained scripts
-    finally:
-        app.reload.stop()  # type: ignore[union-attr]
-        app.close()
+    camera = world.entity("/World/Camera")
+    assert camera is not None
+    app.step(1 / 60)
+    first = world.component(camera, Scripts).instances[0]
+    text = scene_text().replace('engine:scripts = ["Rotator"]', 'engine:scripts = ["Rotator", "Orbit"]')
+    scene.write_text(text)
+    step_until(app, lambda: len(world.component(camera, Scripts).instances) == 2)
+    names = [type(s).__name__ for s in world.component(camera, Scripts).instances]
+    assert names == ["Rotator", "Orbit"]
+    assert first.destroyed  # the old instance got on_destroy; new ones were made from the spec
+    b = world.entity("/World/B")
+    assert b is not None and not world.has_component(b, Scripts)  # nobody else gained scripts

@@ -32,6 +32,7 @@ import numpy as np
 
 from engine.components.effects import SSAO
 from engine.render import gbuffer, lighting
+from engine.render.checks import in_range, one_of
 from engine.render.frame import FrameData
 from engine.render.shaders import DefineValue, ShaderLibrary
 from engine.render.targets import Targets
@@ -52,25 +53,17 @@ BLUR_RADIUS_RANGE = (1, 16)
 INTENSITY_RANGE = (0.0, 8.0)
 
 
-def _check_range(name: str, value: float, bounds: tuple[float, float]) -> None:
-    lo, hi = bounds
-    if not lo <= value <= hi:
-        raise ValueError(f"SSAO.{name} must be in [{lo}, {hi}]; got {value}")
-
-
 def check(settings: SSAO) -> None:
     """ValueError naming the field when a setting is out of its range."""
-    if settings.mode not in MODES:
-        raise ValueError(f"SSAO.mode must be one of {', '.join(MODES)}; got {settings.mode!r}")
-    if settings.apply not in APPLY:
-        raise ValueError(f"SSAO.apply must be one of {', '.join(APPLY)}; got {settings.apply!r}")
-    _check_range("samples", settings.samples, SAMPLES_RANGE)
-    _check_range("slices", settings.slices, SLICES_RANGE)
-    _check_range("steps", settings.steps, STEPS_RANGE)
-    _check_range("blur_radius", settings.blur_radius, BLUR_RADIUS_RANGE)
-    _check_range("intensity", settings.intensity, INTENSITY_RANGE)
-    _check_range("falloff", settings.falloff, (0.0, 1.0))
-    _check_range("thickness", settings.thickness, (0.0, 1.0))
+    one_of(settings, "mode", MODES)
+    one_of(settings, "apply", APPLY)
+    in_range(settings, "samples", *SAMPLES_RANGE)
+    in_range(settings, "slices", *SLICES_RANGE)
+    in_range(settings, "steps", *STEPS_RANGE)
+    in_range(settings, "blur_radius", *BLUR_RADIUS_RANGE)
+    in_range(settings, "intensity", *INTENSITY_RANGE)
+    in_range(settings, "falloff", 0.0, 1.0)
+    in_range(settings, "thickness", 0.0, 1.0)
     if not 0.0 < settings.radius <= 100.0:
         raise ValueError(f"SSAO.radius must be in (0, 100] metres; got {settings.radius}")
     if not 0.0 <= settings.bias < settings.radius:

@@ -44,6 +44,7 @@ import numpy as np
 
 from engine.components.effects import SSR
 from engine.render import gbuffer, lighting
+from engine.render.checks import in_range, one_of
 from engine.render.frame import FrameData
 from engine.render.history import HistoryPass
 from engine.render.history import mip_levels as history_levels
@@ -72,27 +73,20 @@ VIEWS = ("ssr", "ssr-confidence")
 VIEW_ALIASES = {"ssr_confidence": "ssr-confidence"}
 
 
-def _check(name: str, value: float, lo: float, hi: float) -> None:
-    if not lo <= value <= hi:
-        raise ValueError(f"SSR.{name} must be in [{lo}, {hi}]; got {value}")
-
-
 def check(settings: SSR) -> None:
     """ValueError naming the first field of `settings` out of its range."""
-    if settings.mode not in MODES:
-        raise ValueError(f"SSR.mode must be one of {', '.join(MODES)}; got {settings.mode!r}")
-    if settings.tracer not in TRACERS:
-        raise ValueError(f"SSR.tracer must be one of {', '.join(TRACERS)}; got {settings.tracer!r}")
-    _check("stride", settings.stride, 1.0, 64.0)
-    _check("max_steps", settings.max_steps, 1, 1024)
-    _check("refine_steps", settings.refine_steps, 0, 16)
-    _check("rays", settings.rays, 1, 1024)
-    _check("jitter", settings.jitter, 0.0, 1.0)
-    _check("fade_steps", settings.fade_steps, 0.0, 1.0)
-    _check("fade_edge", settings.fade_edge, 0.0, 0.5)
-    _check("fade_facing", settings.fade_facing, 0.0, 1.0)
-    _check("max_roughness", settings.max_roughness, 0.0, 1.0)
-    _check("fade_roughness", settings.fade_roughness, 0.0, settings.max_roughness)
+    one_of(settings, "mode", MODES)
+    one_of(settings, "tracer", TRACERS)
+    in_range(settings, "stride", 1.0, 64.0)
+    in_range(settings, "max_steps", 1, 1024)
+    in_range(settings, "refine_steps", 0, 16)
+    in_range(settings, "rays", 1, 1024)
+    in_range(settings, "jitter", 0.0, 1.0)
+    in_range(settings, "fade_steps", 0.0, 1.0)
+    in_range(settings, "fade_edge", 0.0, 0.5)
+    in_range(settings, "fade_facing", 0.0, 1.0)
+    in_range(settings, "max_roughness", 0.0, 1.0)
+    in_range(settings, "fade_roughness", 0.0, settings.max_roughness)
     if not 0.0 < settings.temporal_alpha <= 1.0:
         raise ValueError(f"SSR.temporal_alpha must be in (0, 1]; got {settings.temporal_alpha}")
     if not 0.0 < settings.temporal_clip <= 100.0:
