@@ -63,6 +63,7 @@ def _parser() -> argparse.ArgumentParser:
     render.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME.FIELD=VALUE",
                         help="override a camera setting, e.g. lighting.ambient=0 (repeatable)")
     render.add_argument("--trust", action="store_true", help=_TRUST_HELP)
+    render.add_argument("--shaders", type=Path, metavar="DIR", help=_SHADERS_HELP)
 
     check = sub.add_parser("check", help="load a scene and report what the engine makes of it")
     check.add_argument("scene", nargs="?", type=Path, help="USD file (default: the built-in demo scene)")
@@ -83,6 +84,7 @@ def _parser() -> argparse.ArgumentParser:
                       help="override a camera setting, e.g. lighting.ambient=0 (repeatable)")
     play.add_argument("--trust", action="store_true", help=_TRUST_HELP)
     play.add_argument("--no-watch", dest="watch", action="store_false", help="do not hot-reload edited files")
+    play.add_argument("--shaders", type=Path, metavar="DIR", help=_SHADERS_HELP + "; edits to it reload live")
 
     scripts = sub.add_parser("scripts", help="list the scripts available and, for a scene, which prims use them")
     scripts.add_argument("scene", nargs="?", type=Path, help="USD file (default: none, list the available scripts)")
@@ -91,6 +93,14 @@ def _parser() -> argparse.ArgumentParser:
 
 
 _TRUST_HELP = "run the scripts of the scene's own scripts/ folder (not a sandbox: only for scenes you trust)"
+_SHADERS_HELP = "compile the shaders of this folder (a copy of the shipped shaders/ to experiment on) instead"
+
+
+def _shaders(folder: Path | None) -> Path | None:
+    """The --shaders folder, checked."""
+    if folder is not None and not folder.is_dir():
+        raise CliError(f"--shaders {folder}: not a folder (give a copy of the engine's shaders/ folder)")
+    return folder
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -138,7 +148,7 @@ def _play(args: argparse.Namespace) -> int:
     options = PlayOptions(
         scene=args.scene, size=args.size, fullscreen=args.fullscreen, vsync=args.vsync, frames=args.frames,
         screenshot=args.screenshot, camera=args.camera, overrides=args.overrides, view=args.view,
-        trust=args.trust, watch=args.watch,
+        trust=args.trust, watch=args.watch, shaders=_shaders(args.shaders),
     )
     try:
         return play(options)
@@ -152,6 +162,7 @@ def _render(args: argparse.Namespace) -> int:
     from engine.render.gpu import create_context
     from engine.render.lighting import VIEWS
     from engine.render.renderer import Renderer
+    from engine.render.shaders import ShaderLibrary
     from engine.systems.render import RenderSystem
 
     out: Path = args.output
@@ -161,9 +172,12 @@ def _render(args: argparse.Namespace) -> int:
         raise CliError("--frames must be at least 1")
     if args.view is not None and args.view not in VIEWS:
         raise CliError(f"--view {args.view}: unknown view; valid ones: {', '.join(VIEWS)}")
+    shaders = _shaders(args.shaders)
     world, loaded = _open_scene(args.scene, args.camera, trust=args.trust)
     _camera_overrides(world, args.overrides, args.view)
-    renderer = Renderer(create_context(), size=args.size)
+    ctx = create_context()
+    library = ShaderLibrary(ctx, root=shaders) if shaders is not None else None
+    renderer = Renderer(ctx, size=args.size, shaders=library)
     app = App(world, render=RenderSystem(renderer))
     t0 = time.perf_counter()
     app.run(args.frames)

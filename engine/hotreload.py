@@ -2,10 +2,19 @@
 
 GL and glfw belong to the main thread, so the observer's thread only records which watched paths
 changed and when (:class:`FileWatcher`). Once per frame, before the systems run, the App asks
-:meth:`HotReload.drain` for paths that have been quiet for the debounce interval (about 50 ms): an
-editor's save — several events, or a temporary file renamed over the original — comes out as one
-change. Each change goes to the handlers registered for that path (shader library, scene reconcile,
-script modules, textures), which keep the last good state when the new file is broken.
+:meth:`HotReload.drain` for the changes that are ready, debounced so that an editor's save — several
+events, or a temporary file renamed over the original — comes out as one change:
+
+* a path is ready as soon as the save is known to be whole: its last event closed the file after
+  writing it (inotify's IN_CLOSE_WRITE), or renamed another file over it — once per burst (the
+  leading edge), so that a save does not wait out the interval;
+* otherwise, and for whatever arrives after that first hand-out, when the path has been quiet for the
+  debounce interval (about 50 ms; the trailing edge). A burst of saves therefore comes out once or
+  twice, the last time with the final content. Where the platform reports no close events (watchdog
+  gives them on Linux), every change takes the trailing edge.
+
+Each change goes to the handlers registered for that path (shader library, scene reconcile, script
+modules, textures), which keep the last good state when the new file is broken.
 """
 
 from __future__ import annotations
@@ -25,6 +34,18 @@ log = logging.getLogger(__name__)
 
 #: Seconds a path must stay quiet before its change is handed out.
 DEFAULT_DEBOUNCE = 0.05
+
+
+@dataclass(slots=True)
+class _Burst:
+    """The events of one path since it was last quiet. last: monotonic time of the newest event.
+    dirty: events came since the last hand-out. whole: the newest event ended a save (closed after
+    writing, or renamed over). handed: the burst was already handed out once (its leading edge)."""
+
+    last: float
+    dirty: bool = True
+    whole: bool = False
+    handed: bool = False
 
 
 @dataclass(slots=True)
@@ -48,7 +69,7 @@ class FileWatcher:
         self._observer = Observer()
         self._observer.daemon = True
         self._lock = threading.Lock()
-        self._pending: dict[Path, float] = {}
+        self._pending: dict[Path, _Burst] = {}
         self._watches: dict[Path, _Watch] = {}
         self._scheduled: dict[tuple[Path, bool], object] = {}
         self._started = False
@@ -126,26 +147,39 @@ class FileWatcher:
                     return True
         return False
 
-    def _record(self, raw: str | bytes) -> None:
+    def _record(self, raw: str | bytes, whole: bool = False, now: float | None = None) -> None:
+        """Note an event on `raw`; `whole`: the event ends a save (closed after writing, renamed over)."""
         path = Path(raw if isinstance(raw, str) else raw.decode()).resolve()
-        if self._wanted(path):
-            with self._lock:
-                self._pending[path] = time.monotonic()
-
-    def poll(self, now: float | None = None) -> set[Path]:
-        """Paths that changed and have been quiet for `debounce` seconds since; each is handed out
-        once per burst of events."""
+        if not self._wanted(path):
+            return
         now = time.monotonic() if now is None else now
         with self._lock:
-            ready = {p for p, t in self._pending.items() if now - t >= self.debounce}
-            for p in ready:
-                del self._pending[p]
+            burst = self._pending.get(path)
+            if burst is None or now - burst.last >= self.debounce:
+                self._pending[path] = _Burst(now, whole=whole)  # a new burst
+            else:
+                burst.last, burst.dirty, burst.whole = now, True, whole
+
+    def poll(self, now: float | None = None) -> set[Path]:
+        """Paths whose change is ready (see the module docstring): a whole save, at most once per
+        burst of events, or what is left of a burst once it has been quiet for `debounce` seconds."""
+        now = time.monotonic() if now is None else now
+        ready = set()
+        with self._lock:
+            for path, burst in list(self._pending.items()):
+                if now - burst.last >= self.debounce:  # quiet: the trailing edge
+                    if burst.dirty:
+                        ready.add(path)
+                    del self._pending[path]
+                elif burst.whole and burst.dirty and not burst.handed:  # the leading edge
+                    ready.add(path)
+                    burst.dirty, burst.handed = False, True
         return ready
 
     def pending(self) -> bool:
         """Whether changes are waiting out their debounce interval."""
         with self._lock:
-            return bool(self._pending)
+            return any(burst.dirty for burst in self._pending.values())
 
 
 class _Handler(FileSystemEventHandler):
@@ -155,10 +189,10 @@ class _Handler(FileSystemEventHandler):
     def on_any_event(self, event: FileSystemEvent) -> None:
         if event.is_directory or event.event_type in ("opened", "closed_no_write"):
             return
-        self.watcher._record(event.src_path)
         dest = getattr(event, "dest_path", "")
-        if dest:  # a temporary file renamed over the watched one
-            self.watcher._record(dest)
+        self.watcher._record(event.src_path, whole=event.event_type == "closed")
+        if dest:  # a temporary file renamed over the watched one: that save is whole
+            self.watcher._record(dest, whole=True)
 
 
 Handler = Callable[[set[Path]], object]  # what a handler returns is ignored

@@ -28,6 +28,7 @@ from engine.components.effects import EFFECTS
 from engine.components.render import Camera
 from engine.input import Input
 from engine.render.renderer import Renderer
+from engine.render.shaders import ShaderLibrary
 from engine.systems.render import RenderSystem
 
 log = logging.getLogger(__name__)
@@ -67,6 +68,8 @@ class PlayOptions:
     view: str | None = None
     trust: bool = False
     watch: bool = True
+    shaders: Path | None = None
+    """Shader folder to compile (and hot-reload) instead of the shipped one."""
 
 
 class Window:
@@ -163,7 +166,8 @@ class Player:
             self.window.destroy()
             raise
         self.scene_path = Path(self.loaded.root_layer)
-        self.renderer = Renderer(self.ctx, size=self.window.framebuffer_size)
+        library = ShaderLibrary(self.ctx, root=options.shaders) if options.shaders is not None else None
+        self.renderer = Renderer(self.ctx, size=self.window.framebuffer_size, shaders=library)
         self.renderer.profile = True  # GPU time per pass (GL timer queries) for the title and summary
         self.reload = HotReload()
         self.app = App(world, render=RenderSystem(self.renderer), reload=self.reload if options.watch else None)
@@ -174,6 +178,7 @@ class Player:
         self.frame_times: list[float] = []
         self.stage_times: dict[str, list[float]] = {}
         self.pass_times: dict[str, list[float]] = {}
+        self._previous: float | None = None
         if options.watch:
             self._watch()
 
@@ -212,28 +217,10 @@ class Player:
 
     def run(self) -> int:
         """Run until the window closes, Esc, or `frames` frames; returns the exit status."""
-        previous = time.perf_counter()
-        frames = 0
         try:
             while not self.window.should_close():
-                self.window.poll()
-                self._player_keys()
-                self._follow_window_size()
-                now = time.perf_counter()
-                dt = min(now - previous, 0.25)  # a long stall (a breakpoint, a reload) is not a jump
-                previous = now
-                self.app.step(dt if frames else 1.0 / 60.0)
-                for name, seconds in self.app.timings.items():
-                    self.stage_times.setdefault(name, []).append(seconds)
-                for name, ms in self.renderer.timings.items():
-                    self.pass_times.setdefault(name, []).append(ms / 1e3)
-                self._present()
-                self.window.swap()
-                self.frame_times.append(time.perf_counter() - now)
-                frames += 1
-                if frames % 15 == 0:
-                    self.window.set_title(self._title())
-                if self.options.frames is not None and frames >= self.options.frames:
+                self.frame()
+                if self.options.frames is not None and len(self.frame_times) >= self.options.frames:
                     break
             if self.options.screenshot is not None:
                 self.screenshot(self.options.screenshot)
@@ -241,6 +228,26 @@ class Player:
             self._summary()
             self.close()
         return 0
+
+    def frame(self) -> None:
+        """One turn of the loop: window events, the player's keys, the App's frame (hot reload
+        first), then the frame presented (blit and swap)."""
+        self.window.poll()
+        self._player_keys()
+        self._follow_window_size()
+        now = time.perf_counter()
+        previous, self._previous = self._previous, now
+        dt = 1.0 / 60.0 if previous is None else min(now - previous, 0.25)  # a stall (a breakpoint) is no jump
+        self.app.step(dt)
+        for name, seconds in self.app.timings.items():
+            self.stage_times.setdefault(name, []).append(seconds)
+        for name, ms in self.renderer.timings.items():
+            self.pass_times.setdefault(name, []).append(ms / 1e3)
+        self._present()
+        self.window.swap()
+        self.frame_times.append(time.perf_counter() - now)
+        if len(self.frame_times) % 15 == 0:
+            self.window.set_title(self._title())
 
     def _present(self) -> None:
         """Blit the renderer's sRGB output into the window (same size: _follow_window_size ran)."""

@@ -129,6 +129,34 @@ def test_bad_inputs_are_one_clear_message(tmp_path: Path, capsys: pytest.Capture
     assert "/World/Nope" in capsys.readouterr().err
 
 
+def edited_shaders(folder: Path) -> Path:
+    """A copy of the shipped shaders whose lighting pass writes radiance 7 everywhere."""
+    from engine.resources import shaders_dir
+
+    shutil.copytree(shaders_dir(), folder, ignore=shutil.ignore_patterns("__pycache__", "*.py"))
+    lighting = folder / "lighting" / "lighting.comp"
+    marker = "imageStore(u_hdr, pixel"
+    text = lighting.read_text()
+    assert marker in text
+    lighting.write_text(text.replace(marker, "color = vec3(7.0);\n    " + marker, 1))
+    return folder
+
+
+def test_shaders_option_compiles_another_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    scene = write_scene(tmp_path / "cube.usda")
+    shaders = edited_shaders(tmp_path / "my-shaders")
+    out = tmp_path / "out.npy"
+    assert main(["render", str(scene), "-o", str(out), "--size", "48x32", "--shaders", str(shaders)]) == 0
+    hdr = np.load(out)
+    lit = hdr[8, 24]  # the cube: the lighting pass's pixels (the sky pass draws over the rest)
+    assert np.allclose(lit, 7.0), lit
+    assert main(["render", str(scene), "-o", str(out), "--size", "48x32"]) == 0
+    assert not np.allclose(np.load(out)[8, 24], 7.0)  # the shipped shaders are untouched
+    missing = tmp_path / "no-such-folder"
+    assert main(["render", str(scene), "-o", str(out), "--shaders", str(missing)]) == 2
+    assert str(missing) in capsys.readouterr().err
+
+
 def test_check_reports_the_scene(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     scene = write_scene(tmp_path / "cube.usda")
     assert main(["check", str(scene)]) == 0

@@ -139,3 +139,63 @@ def test_hot_reload_routes_changes_and_survives_a_failing_handler(tmp_path: Path
     finally:
         reload.stop()
     assert seen == {"shaders": {shader.resolve()}, "scenes": {scene.resolve()}}
+
+
+def test_a_whole_save_is_handed_out_without_waiting_the_interval(tmp_path: Path) -> None:
+    scene = tmp_path / "scene.usda"
+    scene.write_text("0")
+    watcher = FileWatcher(debounce=2.0)  # an interval far longer than the wait below
+    watcher.watch_file(scene)
+    with watcher:
+        time.sleep(0.1)
+        start = time.monotonic()
+        scene.write_text("1")  # open, write, close: inotify reports the close
+        got: set[Path] = set()
+        while not got and time.monotonic() - start < 1.0:
+            got = watcher.poll()
+            time.sleep(0.005)
+        assert got == {scene.resolve()}
+        assert not watcher.pending()  # nothing left for the trailing edge
+
+
+def test_an_unfinished_write_waits_for_the_quiet_interval(tmp_path: Path) -> None:
+    scene = tmp_path / "scene.usda"
+    scene.write_text("0")
+    watcher = FileWatcher(debounce=0.3)
+    watcher.watch_file(scene)
+    with watcher:
+        time.sleep(0.1)
+        with scene.open("a") as f:  # still open: the save is not known to be whole
+            f.write("1")
+            f.flush()
+            os.fsync(f.fileno())
+            time.sleep(0.1)
+            assert watcher.poll() == set() and watcher.pending()
+            time.sleep(0.3)
+            assert watcher.poll() == {scene.resolve()}  # quiet for the interval: handed out
+        time.sleep(0.05)
+        assert watcher.poll() == {scene.resolve()}  # the close ends a new save: leading edge
+
+
+def test_leading_and_trailing_edges_of_a_burst(tmp_path: Path) -> None:
+    """The debounce rules on their own, with the clock given: a whole save goes out at once, the
+    rest of its burst once, after the burst has been quiet for the interval."""
+    path = tmp_path / "a.usda"
+    watcher = FileWatcher(debounce=0.05)
+    watcher.watch_file(path)
+    p = path.resolve()
+    watcher._record(str(path), now=10.0)  # modified: not whole yet
+    assert watcher.poll(now=10.01) == set()
+    watcher._record(str(path), whole=True, now=10.02)  # closed after writing
+    assert watcher.poll(now=10.02) == {p}
+    assert watcher.poll(now=10.03) == set()
+    for i in range(10):  # more saves within the interval of each other
+        watcher._record(str(path), now=10.03 + 0.01 * i)
+        watcher._record(str(path), whole=True, now=10.035 + 0.01 * i)
+        assert watcher.poll(now=10.035 + 0.01 * i) == set()  # this burst already went out once
+    assert watcher.poll(now=10.125 + 0.049) == set()
+    assert watcher.poll(now=10.125 + 0.05) == {p}  # the trailing edge, with the final content
+    assert watcher.poll(now=11.0) == set() and not watcher.pending()
+    watcher._record(str(path), whole=True, now=12.0)  # a later save: a new burst, at once
+    assert watcher.poll(now=12.0) == {p}
+    assert watcher.poll(now=13.0) == set()  # nothing after it: no trailing hand-out

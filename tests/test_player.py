@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from PIL import Image
-from test_cli import write_scene
+from test_cli import edited_shaders, write_scene
 
 XVFB_RUN = shutil.which("xvfb-run")
 pytestmark = pytest.mark.skipif(XVFB_RUN is None, reason="xvfb-run is not installed (tools/setup.sh installs xvfb)")
@@ -41,6 +41,17 @@ def test_player_runs_30_frames_and_matches_render(tmp_path: Path) -> None:
     # The golden tolerance of tests/test_golden.py: mean abs error <= 0.5/255 (here in 8-bit units).
     assert np.abs(a - b).mean() <= 0.5, np.abs(a - b).mean()
     assert a.std() > 5  # something was drawn
+
+
+def test_player_compiles_the_shaders_folder_it_is_given(tmp_path: Path) -> None:
+    scene = write_scene(tmp_path / "cube.usda")
+    shaders = edited_shaders(tmp_path / "my-shaders")
+    shot = tmp_path / "play.png"
+    result = run_player(str(scene), "--size", "48x32", "--frames", "2", "--screenshot", str(shot), "--no-vsync",
+                        "--shaders", str(shaders))
+    assert result.returncode == 0, result.stderr
+    image = np.asarray(Image.open(shot).convert("RGB")).astype(int)
+    assert (image[8, 24] > 230).all(), image[8, 24]  # radiance 7 through the tone curve: near white
 
 
 def test_without_a_display_one_clear_message(tmp_path: Path) -> None:

@@ -1,95 +1,137 @@
-"""Hot-reload latency: from a write on disk to the end of the first frame that shows it.
+"""Hot-reload latency: from a write on disk to the first presented frame that shows it.
 
-The frame loop runs as the player's does (App.step with a HotReload, then ctx.finish() standing in
-for the swap), headless on EGL. For each edit the clock starts just before the file is written and
-stops when the frame whose reload handled it has finished on the GPU; the debounce (50 ms) is
-included. Cases: a shader edit and an attribute edit on the demo scene, and an attribute edit on
-usd-wg's teapotScene_layout (about 6,000 prims); 20 edits each, medians. Copies of the files are
-edited in a temporary folder.
+The real player (engine/player.py: a glfw window, here under Xvfb) runs its loop without pause:
+window events, App.step with hot reload first, blit, swap. The edits are written by another process,
+as an editor's save would be, each at a random moment of the loop (uniform over one frame time), so
+that the wait for the frame in flight is what a save meets: neither always a whole frame nor never
+one. The clock starts just before the writer opens the file (time.monotonic, CLOCK_MONOTONIC, which
+both processes share) and stops when the swap of the frame whose reload handled the change returns;
+the debounce is included. Cases: a shader edit (the player given a copy of the shaders folder,
+``--shaders``) and an attribute edit on the demo scene, and an attribute edit on usd-wg's
+teapotScene_layout (about 6,000 prims); 20 edits each, medians. Copies of the files are edited in a
+temporary folder.
 
-    python tools/bench_reload.py [--edits 20] [--size 320x180] [--markdown]
+    xvfb-run -a -s "-screen 0 1280x720x24" python tools/bench_reload.py [--edits 20] [--size 320x180] [--markdown]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import platform
+import random
 import re
 import shutil
 import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
 
-from engine.app import App
-from engine.hotreload import FileWatcher, HotReload, watch_scene, watch_shaders
-from engine.render.gpu import create_context
-from engine.render.renderer import Renderer
-from engine.render.shaders import ShaderLibrary
+from engine.player import NoDisplayError, Player, PlayOptions
 from engine.resources import scenes_dir, shaders_dir
-from engine.scene.load import load_scene
-from engine.scene.reconcile import SceneReloader
-from engine.systems.render import RenderSystem
-from engine.world import World
 
 ROOT = Path(__file__).resolve().parents[1]
 USD_WG = ROOT.parent / "shared" / "usd-wg"
 
+#: The editor: reads {"delay": s, "path": p, "text": t} lines, sleeps, writes, prints the time it
+#: began the write (time.monotonic: the same clock as this process's).
+WRITER = """
+import json, sys, time
+for line in sys.stdin:
+    job = json.loads(line)
+    time.sleep(job["delay"])
+    start = time.monotonic()
+    with open(job["path"], "w") as f:
+        f.write(job["text"])
+    print(start, flush=True)
+"""
+
+
+class Writer:
+    """Another process that writes files when told, as an editor would."""
+
+    def __init__(self) -> None:
+        self.process = subprocess.Popen([sys.executable, "-c", WRITER], stdin=subprocess.PIPE,
+                                        stdout=subprocess.PIPE, text=True)
+
+    def write(self, path: Path, text: str, delay: float) -> None:
+        """Write `text` to `path` in `delay` seconds; :meth:`started` then says when it began."""
+        assert self.process.stdin is not None
+        self.process.stdin.write(json.dumps({"delay": delay, "path": str(path), "text": text}) + "\n")
+        self.process.stdin.flush()
+
+    def started(self) -> float:
+        assert self.process.stdout is not None
+        return float(self.process.stdout.readline())
+
+    def close(self) -> None:
+        assert self.process.stdin is not None
+        self.process.stdin.close()
+        self.process.wait(timeout=5)
+
 
 class Loop:
-    """A scene, a renderer and a reload router, stepped like the player's loop."""
+    """The player on a scene, stepped frame by frame, counting the changes its reload handles."""
 
-    def __init__(self, ctx, scene: Path, shaders: Path, size: tuple[int, int]) -> None:  # type: ignore[no-untyped-def]
-        self.ctx = ctx
-        self.world = World(scene.stem)
-        self.loaded = load_scene(scene, self.world)
-        self.library = ShaderLibrary(ctx, root=shaders)
-        self.renderer = Renderer(ctx, size=size, shaders=self.library)
-        self.reload = HotReload(FileWatcher(debounce=0.05))
-        self.app = App(self.world, render=RenderSystem(self.renderer), reload=self.reload)
-        watch_shaders(self.reload, self.library)
-        watch_scene(self.reload, SceneReloader(self.world, self.loaded))
+    def __init__(self, scene: Path, shaders: Path, size: tuple[int, int], writer: Writer) -> None:
+        self.writer = writer
+        self.player = Player(PlayOptions(scene=scene, size=size, vsync=False, shaders=shaders))
         self.handled = 0
         self.handled_at = 0.0
-        self.reload.on("count", lambda p: True, self._count)
-        self.reload.start()
+        self.player.reload.on("count", lambda p: True, self._count)
         self.frame_times: list[float] = []
-        #: seconds from each write to the moment its reload was handled (event + debounce + wait)
+        self.frame_starts: list[float] = []
+        #: per edit, the frames that began after the write and before the one that handled it
+        #: (0: the change made the first frame after the write)
+        self.late: list[int] = []
+        #: seconds from each write to the moment its change was handed out (event, debounce, wait)
         self.to_handler: list[float] = []
+        self.random = random.Random(7)
 
     def _count(self, paths: set[Path]) -> None:
         self.handled += 1
-        self.handled_at = time.perf_counter()
+        self.handled_at = time.monotonic()
 
     def frame(self) -> None:
-        t0 = time.perf_counter()
-        self.app.step(1 / 60)
-        self.ctx.finish()
-        self.frame_times.append(time.perf_counter() - t0)
+        t0 = time.monotonic()
+        self.frame_starts.append(t0)
+        self.player.frame()
+        self.frame_times.append(time.monotonic() - t0)
 
-    def latency(self, edit: Callable[[], None], timeout: float = 5.0) -> float:
-        """Seconds from `edit()` (a write) to the end of the frame that handled it."""
+    def frame_time(self) -> float:
+        """Median of the last few frames, seconds."""
+        return statistics.median(self.frame_times[-5:])
+
+    def latency(self, path: Path, text: str, timeout: float = 5.0) -> float:
+        """Seconds from the write of `text` to `path` (by the writer, at a random moment within the
+        next frame time) to the end of the swap of the frame that handled it."""
         before = self.handled
-        start = time.perf_counter()
-        edit()
-        while time.perf_counter() - start < timeout:
+        self.writer.write(path, text, delay=self.random.uniform(0.0, self.frame_time()))
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
             self.frame()
             if self.handled > before:
-                end = time.perf_counter()
+                end = time.monotonic()
+                start = self.writer.started()
                 self.to_handler.append(self.handled_at - start)
+                self.late.append(sum(1 for t in self.frame_starts[:-1] if t > start))
                 return end - start
         raise RuntimeError("the edit was never picked up")
 
-    def take_handled(self) -> list[float]:
-        """The write -> handled delays recorded since the last call."""
-        out, self.to_handler = self.to_handler, []
-        return out
+    def take_handled(self) -> tuple[list[float], list[int]]:
+        """The write -> handed out delays, and the frames each change was late by, since the last call."""
+        out, late = self.to_handler, self.late
+        self.to_handler, self.late = [], []
+        return out, late
+
+    def renderer_name(self) -> str:
+        return str(self.player.ctx.info["GL_RENDERER"])
 
     def close(self) -> None:
-        self.reload.stop()
-        self.app.close()
-        self.renderer.release()
+        self.player.close()
 
 
 def shader_case(loop: Loop, shaders: Path, edits: int) -> list[float]:
@@ -97,11 +139,12 @@ def shader_case(loop: Loop, shaders: Path, edits: int) -> list[float]:
     original = lighting.read_text()
     out = []
     for i in range(edits):
-        text = original + f"\n// edit {i}\n"
-        out.append(loop.latency(lambda text=text: lighting.write_text(text)))  # type: ignore[misc]
+        out.append(loop.latency(lighting, original + f"\n// edit {i}\n"))
         for _ in range(3):
             loop.frame()
     lighting.write_text(original)
+    for _ in range(3):
+        loop.frame()
     return out
 
 
@@ -112,11 +155,27 @@ def attribute_case(loop: Loop, layer: Path, pattern: str, make: Callable[[int], 
         raise RuntimeError(f"{layer}: nothing matches {pattern!r}")
     out = []
     for i in range(edits):
-        text = original[: match.start()] + make(i) + original[match.end():]
-        out.append(loop.latency(lambda text=text: layer.write_text(text)))  # type: ignore[misc]
+        out.append(loop.latency(layer, original[: match.start()] + make(i) + original[match.end():]))
         for _ in range(3):
             loop.frame()
     return out
+
+
+Row = tuple[str, list[float], float, tuple[list[float], list[int]]]
+Cases = Callable[["Loop"], list[tuple[str, list[float], tuple[list[float], list[int]]]]]
+
+
+def measure(scene: Path, shaders: Path, size: tuple[int, int], writer: Writer, cases: Cases) -> tuple[list[Row], str]:
+    """Open the player on `scene`; `cases` returns (name, latencies, Loop.take_handled())."""
+    loop = Loop(scene, shaders, size, writer)
+    try:
+        for _ in range(5):
+            loop.frame()
+        frame = loop.frame_time()
+        rows = [(name, values, frame, handled) for name, values, handled in cases(loop)]
+        return rows, loop.renderer_name()
+    finally:
+        loop.close()
 
 
 def main() -> None:
@@ -125,9 +184,10 @@ def main() -> None:
     parser.add_argument("--size", default="320x180")
     parser.add_argument("--markdown", action="store_true")
     args = parser.parse_args()
-    size = tuple(int(v) for v in args.size.split("x"))
-    ctx = create_context()
-    rows = []
+    w, h = (int(v) for v in args.size.split("x"))
+    size = (w, h)
+    writer = Writer()
+    rows: list[Row] = []
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         shaders = work / "shaders"
@@ -135,43 +195,47 @@ def main() -> None:
         demo_dir = work / "scenes"
         shutil.copytree(scenes_dir(), demo_dir, ignore=shutil.ignore_patterns("__pycache__", "*.py"))
         demo = demo_dir / "shaderballs.usda"
-        loop = Loop(ctx, demo, shaders, size)  # type: ignore[arg-type]
-        for _ in range(5):
-            loop.frame()
-        frame_ms = 1e3 * statistics.median(loop.frame_times[-5:])
-        rows.append(("shader edit, demo", shader_case(loop, shaders, args.edits), frame_ms, loop.take_handled()))
-        rows.append(("attribute edit, demo", attribute_case(
-            loop, demo, r"double3 xformOp:translate = \([^)]*\)",
-            lambda i: f"double3 xformOp:translate = ({-4 + 0.01 * i}, 0, 0)", args.edits), frame_ms,
-            loop.take_handled()))
-        loop.close()
+
+        def demo_cases(loop: Loop) -> list[tuple[str, list[float], tuple[list[float], list[int]]]]:
+            shader = shader_case(loop, shaders, args.edits)
+            shader_handled = loop.take_handled()
+            attribute = attribute_case(loop, demo, r"double3 xformOp:translate = \([^)]*\)",
+                                       lambda i: f"double3 xformOp:translate = ({-4 + 0.01 * i}, 0, 0)", args.edits)
+            return [("shader edit, demo", shader, shader_handled),
+                    ("attribute edit, demo", attribute, loop.take_handled())]
+
+        try:
+            demo_rows, renderer = measure(demo, shaders, size, writer, demo_cases)
+        except NoDisplayError as error:
+            raise SystemExit(f"{error}\nThis benchmark drives the player: run it under xvfb-run.") from None
+        rows += demo_rows
         if USD_WG.is_dir():
             vfx = work / "intent-vfx"
             shutil.copytree(USD_WG / "intent-vfx", vfx)
             layout = vfx / "scenes" / "teapotScene_layout.usd"
-            loop = Loop(ctx, layout, shaders, size)  # type: ignore[arg-type]
-            for _ in range(5):
-                loop.frame()
-            frame_ms = 1e3 * statistics.median(loop.frame_times[-5:])
-            rows.append(("attribute edit, teapotScene_layout", attribute_case(
-                loop, layout, r"double3 xformOp:translate = \(0\.7, 0, 0\)",
-                lambda i: f"double3 xformOp:translate = (0.7, {0.01 * i}, 0)", args.edits), frame_ms,
-                loop.take_handled()))
-            loop.close()
-    machine = f"{platform.machine()}, Python {platform.python_version()}, {ctx.info['GL_RENDERER']}"
+
+            def teapot_cases(loop: Loop) -> list[tuple[str, list[float], tuple[list[float], list[int]]]]:
+                values = attribute_case(loop, layout, r"double3 xformOp:translate = \(0\.7, 0, 0\)",
+                                        lambda i: f"double3 xformOp:translate = (0.7, {0.01 * i}, 0)", args.edits)
+                return [("attribute edit, teapotScene_layout", values, loop.take_handled())]
+
+            rows += measure(layout, shaders, size, writer, teapot_cases)[0]
+    writer.close()
+    machine = f"{platform.machine()}, Python {platform.python_version()}, {renderer}"
     if args.markdown:
-        print(f"Machine: {machine}; frames {args.size}; {args.edits} edits per case; debounce 50 ms\n")
-        print("| case | write -> frame shown, median (ms) | max (ms) | write -> reload handled, median (ms) "
-              "| frame time (ms) |")
-        print("|---|---|---|---|---|")
-        for name, values, frame, handled in rows:
+        print(f"Machine: {machine}; window {args.size}; {args.edits} edits per case; debounce 50 ms\n")
+        print("| case | write -> frame presented, median (ms) | max (ms) | write -> change handed out, median (ms) "
+              "| frame time (ms) | edits a frame late |")
+        print("|---|---|---|---|---|---|")
+        for name, values, frame, (handled, late) in rows:
             print(f"| {name} | {1e3 * statistics.median(values):.0f} | {1e3 * max(values):.0f} | "
-                  f"{1e3 * statistics.median(handled):.0f} | {frame:.0f} |")
+                  f"{1e3 * statistics.median(handled):.0f} | {1e3 * frame:.0f} | {sum(n > 0 for n in late)} |")
     else:
         print(machine)
-        for name, values, frame, _handled in rows:
+        for name, values, frame, (handled, late) in rows:
             print(f"{name:>36}: median {1e3 * statistics.median(values):6.0f} ms, max {1e3 * max(values):6.0f} ms "
-                  f"(frame {frame:.0f} ms)")
+                  f"(frame {1e3 * frame:.0f} ms; handed out after {1e3 * statistics.median(handled):.0f} ms; "
+                  f"{sum(n > 0 for n in late)} of {len(late)} a frame late)")
 
 
 if __name__ == "__main__":
