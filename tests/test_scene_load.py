@@ -505,7 +505,9 @@ def test_authored_normals_attribute(tmp_path, world, interpolation):
 
     load_scene(path, world)
 
-    assert np.allclose(world.meshes["/Two"].normals, expected)
+    data = world.meshes["/Two"]
+    triangles = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6]])  # the fans, in face-corner numbering
+    assert np.allclose(data.normals[data.indices], np.asarray(expected)[triangles])
 
 
 def test_left_handed_meshes_flip_winding(tmp_path, world):

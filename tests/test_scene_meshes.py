@@ -41,6 +41,18 @@ def renderer(world: World, path: str) -> MeshRenderer:
 TWO_POINTS = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0), (2, 0, 0)]
 TWO_COUNTS = [4, 3]
 TWO_INDICES = [0, 1, 2, 3, 1, 4, 2]
+# Its triangles (fans from each face's first corner) in face-corner numbering.
+TWO_TRIANGLES = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6]])
+
+
+def two_mesh_corners(world: World, attribute: str) -> np.ndarray:
+    """(3, 3, k) values of `attribute` of the /Two mesh read at its triangles' corners: what the
+    triangles draw, however the loader shares (welds) vertices."""
+    data = world.meshes["/Two"]
+    values = getattr(data, attribute)
+    assert values is not None
+    assert data.indices.shape == (3, 3)
+    return values[data.indices]
 
 
 def two_faces(stage, path="/Two"):
@@ -95,9 +107,7 @@ def test_uv_primvar_interpolations(tmp_path, world, case):
 
     load_scene(path, world)
 
-    uvs = world.meshes["/Two"].uvs
-    assert uvs is not None and uvs.shape == (7, 2)
-    np.testing.assert_allclose(uvs, expected, atol=1e-6)
+    np.testing.assert_allclose(two_mesh_corners(world, "uvs"), np.asarray(expected)[TWO_TRIANGLES], atol=1e-6)
 
 
 @pytest.mark.parametrize("interpolation", ["constant", "uniform", "varying", "faceVarying"])
@@ -117,7 +127,8 @@ def test_normal_primvar_interpolations(tmp_path, world, interpolation):
         "varying": TWO_INDICES,
         "faceVarying": list(range(7)),
     }[interpolation]
-    np.testing.assert_allclose(world.meshes["/Two"].normals, [values[i] for i in expand], atol=1e-6)
+    expected = np.asarray([values[i] for i in expand])[TWO_TRIANGLES]
+    np.testing.assert_allclose(two_mesh_corners(world, "normals"), expected, atol=1e-6)
 
 
 def test_primvar_of_the_wrong_length_warns_and_is_ignored(tmp_path, world, caplog):
@@ -406,3 +417,32 @@ def test_implicit_surfaces_are_tessellated_to_their_schema_sizes(tmp_path, world
         outward = np.einsum("ij,ij->i", geometric[big], faces[big].mean(axis=1) - centre)
         assert (outward >= -1e-9).all(), key  # counter-clockwise seen from outside
     assert renderer(world, "/Plane").double_sided is True  # UsdGeomPlane's fallback
+
+
+def test_identical_corners_are_welded_into_one_vertex(tmp_path, world):
+    """A 2 x 2 grid of quads with vertex UVs (and computed smooth normals): its 16 face corners hold
+    9 distinct vertices, which is what comes out; each triangle still draws the same corners. A
+    faceVarying primvar that differs across faces keeps those corners apart."""
+    stage, path = new_stage(tmp_path)
+    points = [(x, y, 0) for y in range(3) for x in range(3)]
+    faces = [(0, 1, 4, 3), (1, 2, 5, 4), (3, 4, 7, 6), (4, 5, 8, 7)]
+    grid = add_mesh(stage, "/Grid", points, [4] * 4, [i for f in faces for i in f])
+    st = UsdGeom.PrimvarsAPI(grid).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, "vertex")
+    st.Set([Gf.Vec2f(x / 2, y / 2) for x, y, _ in points])
+    split = add_mesh(stage, "/Split", points, [4] * 4, [i for f in faces for i in f])
+    st = UsdGeom.PrimvarsAPI(split).CreatePrimvar("st", Sdf.ValueTypeNames.TexCoord2fArray, "faceVarying")
+    st.Set([Gf.Vec2f(face, corner) for face in range(4) for corner in range(4)])  # no two corners alike
+    save(stage)
+
+    load_scene(path, world)
+
+    data = world.meshes["/Grid"]
+    assert len(data.positions) == 9 and data.indices.shape == (8, 3)
+    assert data.uvs is not None and data.tangents is not None
+    fans = np.array([[c, c + 1, c + 2] for c in range(0, 16, 4)] + [[c, c + 2, c + 3] for c in range(0, 16, 4)])
+    corner_points = np.asarray(points, dtype=np.float32)[[i for f in faces for i in f]]
+    drawn = {tuple(map(tuple, data.positions[t])) for t in data.indices}
+    assert drawn == {tuple(map(tuple, corner_points[t])) for t in fans}  # the same 8 triangles, same winding
+    np.testing.assert_allclose(data.uvs, data.positions[:, :2] / 2, atol=1e-6)  # each vertex kept its own UV
+    assert np.unique(data.indices).size == 9  # every vertex is used
+    assert len(world.meshes["/Split"].positions) == 16  # all corners differ: nothing welded

@@ -1,10 +1,14 @@
 """UsdGeom.Mesh -> MeshData: triangulation, winding, normals, UVs, tangents and GeomSubset groups.
 
-What comes out (see :class:`engine.components.render.MeshData`): one vertex per face corner of
-every kept face (no sharing between faces, so faceVarying normals and UVs need no splitting),
-float32 positions (N, 3) in the prim's local units, unit float32 normals (N, 3), optional float32
-UVs (N, 2) and tangents (N, 4), and uint32 triangles (M, 3), counter-clockwise seen from the front.
-Everything is vectorised with numpy over the whole mesh (no Python loop per face).
+What comes out (see :class:`engine.components.render.MeshData`): float32 positions (N, 3) in the
+prim's local units, unit float32 normals (N, 3), optional float32 UVs (N, 2) and tangents (N, 4),
+and uint32 triangles (M, 3), counter-clockwise seen from the front. Everything is computed with one
+vertex per face corner of every kept face (so faceVarying normals and UVs need no splitting), then
+corners that came out bit-identical in every attribute are welded into one vertex, numbered in the
+order of their first use (Assimp's JoinIdenticalVertices; meshoptimizer's vertex remap): what is
+drawn does not change, the vertex buffers shrink (3.6x on the shaderball, whose quads share corners)
+and the vertex stage shades each shared vertex once. Everything is vectorised with numpy over the
+whole mesh (no Python loop per face).
 
 - Faces are triangulated as fans from their first corner: exact for convex faces, which is what
   USD exporters write; a concave n-gon may come out folded (documented limitation). Mixed face sizes
@@ -175,15 +179,67 @@ def read_mesh(
             uvs = per_corner(values, st.GetInterpolation(), st.GetAttr().GetName(), 2)
     tangents = None if uvs is None else tangent_frames(positions, normals, uvs, indices, point_of_corner, faces)
 
-    data = MeshData(
+    data = weld(MeshData(
         positions=np.ascontiguousarray(positions, dtype=np.float32),
         normals=np.ascontiguousarray(normals, dtype=np.float32),
         indices=np.ascontiguousarray(indices, dtype=np.uint32),
         uvs=None if uvs is None else np.ascontiguousarray(uvs, dtype=np.float32),
         tangents=tangents,
         groups=groups,
-    )
+    ))
     return MeshRead(data, scheme, rest_group)
+
+
+def weld(mesh: MeshData) -> MeshData:
+    """`mesh` with the vertices that are bit-identical in every attribute (position, normal, UV,
+    tangent) merged into one, kept in the order of their first appearance; triangles, groups and
+    what is drawn are unchanged."""
+    columns = [mesh.positions, mesh.normals] + [a for a in (mesh.uvs, mesh.tangents) if a is not None]
+    table = np.ascontiguousarray(np.concatenate([np.asarray(c, dtype=np.float32) for c in columns], axis=1))
+    if not len(table):
+        return mesh
+    words = table.view(np.uint32)
+    # Rows are grouped by a 64-bit hash of their bits (sorting integers is far quicker than sorting
+    # 48-byte rows), then checked bit for bit; on a collision, grouped by the rows themselves.
+    key = np.zeros(len(words), dtype=np.uint64)
+    for column in words.T:
+        key = (key ^ column.astype(np.uint64)) * np.uint64(0x100000001B3)  # FNV-1a's prime, per word
+    first, group = _groups(key)
+    if not np.array_equal(words[first[group]], words):
+        rows = table.view(np.dtype((np.void, table.dtype.itemsize * table.shape[1]))).ravel()
+        _, first, group = np.unique(rows, return_index=True, return_inverse=True)
+        group = group.ravel()
+    if len(first) == len(words):
+        return mesh  # nothing shared
+    order = np.argsort(first)  # the groups by first appearance
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    keep = first[order]
+    remap = rank[group].astype(np.uint32)
+
+    def kept(a: np.ndarray | None) -> np.ndarray | None:
+        return None if a is None else np.ascontiguousarray(a[keep])
+
+    return MeshData(
+        positions=np.ascontiguousarray(mesh.positions[keep]),
+        normals=np.ascontiguousarray(mesh.normals[keep]),
+        indices=np.ascontiguousarray(remap[mesh.indices]),
+        uvs=kept(mesh.uvs),
+        tangents=kept(mesh.tangents),
+        groups=mesh.groups,
+        version=mesh.version,
+    )
+
+
+def _groups(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(first index of each distinct value of `key`, group of each element), groups in sorted order
+    of the values: np.unique's return_index and return_inverse, with one unstable sort."""
+    order = np.argsort(key)
+    ordered = key[order]
+    starts = np.flatnonzero(np.concatenate([[True], ordered[1:] != ordered[:-1]]))
+    group = np.empty(len(key), dtype=np.int64)
+    group[order] = np.cumsum(np.concatenate([[True], ordered[1:] != ordered[:-1]])) - 1
+    return np.minimum.reduceat(order, starts), group
 
 
 class _WrongType(Exception):
