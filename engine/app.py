@@ -20,6 +20,7 @@ when headless) forgets its per-frame part: keys pressed and released, mouse delt
 from __future__ import annotations
 
 import time
+from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
 from engine.input import Input
@@ -50,6 +51,8 @@ class App:
         self.scripts.install(self.world)
         #: Seconds each stage of the last frame took (CPU wall time), by stage name.
         self.timings: dict[str, float] = {}
+        #: The changed files the last frame's hot reload handed to their handlers (empty: none).
+        self.reloaded: set[Path] = set()
 
     @property
     def stages(self) -> list[tuple[str, System]]:
@@ -73,7 +76,7 @@ class App:
         clock = time.perf_counter
         t0 = clock()
         if self.reload is not None:
-            self.reload.drain()
+            self.reloaded = self.reload.drain()
             t1 = clock()
             self.timings["reload"] = t1 - t0
             t0 = t1

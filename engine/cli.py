@@ -84,6 +84,9 @@ def _parser() -> argparse.ArgumentParser:
                       help="override a camera setting, e.g. lighting.ambient=0 (repeatable)")
     play.add_argument("--trust", action="store_true", help=_TRUST_HELP)
     play.add_argument("--no-watch", dest="watch", action="store_false", help="do not hot-reload edited files")
+    play.add_argument("--continuous", action="store_true",
+                      help="draw every frame (default: only when something changed: input, an edited file, "
+                           "a script that animates)")
     play.add_argument("--shaders", type=Path, metavar="DIR", help=_SHADERS_HELP + "; edits to it reload live")
 
     scripts = sub.add_parser("scripts", help="list the scripts available and, for a scene, which prims use them")
@@ -148,7 +151,7 @@ def _play(args: argparse.Namespace) -> int:
     options = PlayOptions(
         scene=args.scene, size=args.size, fullscreen=args.fullscreen, vsync=args.vsync, frames=args.frames,
         screenshot=args.screenshot, camera=args.camera, overrides=args.overrides, view=args.view,
-        trust=args.trust, watch=args.watch, shaders=_shaders(args.shaders),
+        trust=args.trust, watch=args.watch, shaders=_shaders(args.shaders), continuous=args.continuous,
     )
     try:
         return play(options)

@@ -73,6 +73,9 @@ class FileWatcher:
         self._watches: dict[Path, _Watch] = {}
         self._scheduled: dict[tuple[Path, bool], object] = {}
         self._started = False
+        #: Called (on the observer's thread, with nothing) after each event on a watched path: the
+        #: player wakes its idle wait with it (glfw.post_empty_event may be called from any thread).
+        self.on_event: Callable[[], object] | None = None
 
     # -- what to watch ------------------------------------------------------------------------
 
@@ -159,6 +162,8 @@ class FileWatcher:
                 self._pending[path] = _Burst(now, whole=whole)  # a new burst
             else:
                 burst.last, burst.dirty, burst.whole = now, True, whole
+        if self.on_event is not None:
+            self.on_event()
 
     def poll(self, now: float | None = None) -> set[Path]:
         """Paths whose change is ready (see the module docstring): a whole save, at most once per
@@ -171,10 +176,24 @@ class FileWatcher:
                     if burst.dirty:
                         ready.add(path)
                     del self._pending[path]
-                elif burst.whole and burst.dirty and not burst.handed:  # the leading edge
+                elif self._leading(burst):
                     ready.add(path)
                     burst.dirty, burst.handed = False, True
         return ready
+
+    def due(self, now: float | None = None) -> float | None:
+        """Seconds until :meth:`poll` would hand something out (0: now), or None when nothing is
+        waiting; nothing is handed out."""
+        now = time.monotonic() if now is None else now
+        with self._lock:
+            waits = [0.0 if self._leading(b) else max(0.0, b.last + self.debounce - now)
+                     for b in self._pending.values() if b.dirty]
+        return min(waits) if waits else None
+
+    @staticmethod
+    def _leading(burst: _Burst) -> bool:
+        """Whether `burst` is a whole save not handed out yet in its burst."""
+        return burst.whole and burst.dirty and not burst.handed
 
     def pending(self) -> bool:
         """Whether changes are waiting out their debounce interval."""

@@ -68,6 +68,15 @@ class Input:
     def button_up(self, name: str) -> bool:
         return name in self.buttons_released
 
+    def active(self) -> bool:
+        """Whether anything happened this frame or is held now: a key or button down, pressed or
+        released, the mouse moved, the wheel turned (the player renders on demand while not)."""
+        return bool(
+            self.keys_held or self.keys_pressed or self.keys_released
+            or self.buttons_held or self.buttons_pressed or self.buttons_released
+            or self.mouse_delta.x or self.mouse_delta.y or self.scroll.x or self.scroll.y
+        )
+
     # -- filling (the player, or a test) ------------------------------------------------------
 
     def press(self, key: str) -> None:

@@ -1,8 +1,15 @@
 """`speculum play`: a glfw window on a scene, a fly camera, live toggles, and hot reload.
 
-The window owns the GL context (main thread only, as GL and glfw require). Each loop: glfw events
+The window owns the GL context (main thread only, as GL and glfw require). Each frame: glfw events
 fill the App's :class:`~engine.input.Input`, the player's own keys act, ``App.step`` runs the frame
 (hot-reload changes first, then the systems), and the renderer's output is blitted to the window.
+
+Frames are drawn on demand (as Blender's viewport, usdview or Bevy's ``desktop_app`` mode do): once
+nothing has changed for :data:`SETTLE_FRAMES` frames -- no input, no file handed out by hot reload,
+no resize -- and no running script animates (``Script.animates``; FlyCamera does not), the player
+waits in glfw for input, and the file watcher wakes it (``glfw.post_empty_event``) when a watched
+file changes, so a save is drawn at once instead of after the frame in flight. ``--continuous`` (or
+``--frames N``, for automation) draws every frame.
 
 Keys (besides the camera's): F1 SSAO, F2 SSR, F3 shadows (each toggles its settings component on
 the camera, where the renderer has that pass), V / shift+V cycle the debug views, F12 screenshot
@@ -47,6 +54,11 @@ BUTTON_NAMES = {glfw.MOUSE_BUTTON_LEFT: "left", glfw.MOUSE_BUTTON_RIGHT: "right"
 
 #: Player key -> the settings component it toggles on the camera.
 TOGGLES = {"f1": "ssao", "f2": "ssr", "f3": "shadows"}
+#: Frames still drawn, on demand, after the last change: what reads the previous frame (SSR's
+#: history) catches up -- the change, its reflection, the reflection's reflection.
+SETTLE_FRAMES = 3
+#: Longest idle wait, seconds, before the player looks again (input or a file change wakes it sooner).
+IDLE_TIMEOUT = 0.5
 
 
 class NoDisplayError(RuntimeError):
@@ -70,6 +82,8 @@ class PlayOptions:
     watch: bool = True
     shaders: Path | None = None
     """Shader folder to compile (and hot-reload) instead of the shipped one."""
+    continuous: bool = False
+    """Draw every frame, even when nothing changed (default: on demand, see the module docstring)."""
 
 
 class Window:
@@ -104,6 +118,9 @@ class Window:
         glfw.set_mouse_button_callback(handle, self._on_button)
         glfw.set_cursor_pos_callback(handle, lambda _w, px, py: self.input.move_mouse(px, py))
         glfw.set_scroll_callback(handle, lambda _w, dx, dy: self.input.scroll_by(dx, dy))
+        #: The window system asked for its content again (uncovered, say): draw, even on demand.
+        self.damaged = False
+        glfw.set_window_refresh_callback(handle, lambda _w: setattr(self, "damaged", True))
 
     def _on_key(self, _window: Any, key: int, _scancode: int, action: int, _mods: int) -> None:
         name = KEY_NAMES.get(key)
@@ -139,6 +156,10 @@ class Window:
 
     def poll(self) -> None:
         glfw.poll_events()
+
+    def wait(self, timeout: float) -> None:
+        """Sleep until an event comes (input, a resize, ``glfw.post_empty_event``) or `timeout` s."""
+        glfw.wait_events_timeout(timeout)
 
     def swap(self) -> None:
         glfw.swap_buffers(self.handle)
@@ -179,6 +200,13 @@ class Player:
         self.stage_times: dict[str, list[float]] = {}
         self.pass_times: dict[str, list[float]] = {}
         self._previous: float | None = None
+        #: Draw only when something may have changed (see the module docstring).
+        self.on_demand = not options.continuous and options.frames is None
+        #: Frames still to draw before waiting (on demand).
+        self._settle = SETTLE_FRAMES
+        self._waiting = False
+        #: How many times the loop waited instead of drawing (on demand).
+        self.waits = 0
         if options.watch:
             self._watch()
 
@@ -211,6 +239,7 @@ class Player:
         watch_scene(self.reload, self.scene_reloader)
         watch_textures(self.reload, self.app.world)
         watch_scripts(self.reload, self.app.world, self.scene_path.parent / "scripts")
+        self.reload.watcher.on_event = glfw.post_empty_event  # wakes an idle wait (any thread may call it)
         self.reload.start()
 
     # -- the loop -----------------------------------------------------------------------------
@@ -219,7 +248,7 @@ class Player:
         """Run until the window closes, Esc, or `frames` frames; returns the exit status."""
         try:
             while not self.window.should_close():
-                self.frame()
+                self.turn()
                 if self.options.frames is not None and len(self.frame_times) >= self.options.frames:
                     break
             if self.options.screenshot is not None:
@@ -229,16 +258,42 @@ class Player:
             self.close()
         return 0
 
+    def turn(self) -> bool:
+        """One turn of the loop (what :meth:`run` repeats): a frame, or -- drawing on demand, with
+        nothing changed -- a wait for input or a file change, then a frame if one came. Returns
+        whether a frame was drawn."""
+        if self.on_demand and self._settle <= 0 and not self.app.scripts.animating():
+            due = self.reload.watcher.due() if self.options.watch else None
+            timeout = IDLE_TIMEOUT if due is None else min(IDLE_TIMEOUT, due)
+            if timeout > 0:
+                if not self._waiting:  # the title shows the state waited in (a shader error, say)
+                    self._waiting = True
+                    self.window.set_title(self._title())
+                self.waits += 1
+                self.window.wait(timeout)
+            due = self.reload.watcher.due() if self.options.watch else None
+            resized = self.window.framebuffer_size != self.renderer.size
+            if not (self.app.input.active() or resized or self.window.damaged or (due is not None and due <= 0)):
+                return False
+            self._previous = None  # nothing moved while waiting: the next frame starts time afresh
+        self._waiting = False
+        self.frame()
+        return True
+
     def frame(self) -> None:
-        """One turn of the loop: window events, the player's keys, the App's frame (hot reload
-        first), then the frame presented (blit and swap)."""
+        """One frame: window events, the player's keys, the App's frame (hot reload first), then the
+        frame presented (blit and swap)."""
         self.window.poll()
+        self.window.damaged = False
         self._player_keys()
-        self._follow_window_size()
+        resized = self._follow_window_size()
         now = time.perf_counter()
         previous, self._previous = self._previous, now
         dt = 1.0 / 60.0 if previous is None else min(now - previous, 0.25)  # a stall (a breakpoint) is no jump
+        active = self.app.input.active()  # (App.step forgets this frame's input)
         self.app.step(dt)
+        changed = active or resized or bool(self.app.reloaded)
+        self._settle = SETTLE_FRAMES if changed else self._settle - 1
         for name, seconds in self.app.timings.items():
             self.stage_times.setdefault(name, []).append(seconds)
         for name, ms in self.renderer.timings.items():
@@ -253,12 +308,15 @@ class Player:
         """Blit the renderer's sRGB output into the window (same size: _follow_window_size ran)."""
         self.ctx.copy_framebuffer(self.ctx.screen, self._present_fbo)
 
-    def _follow_window_size(self) -> None:
+    def _follow_window_size(self) -> bool:
+        """Resize the renderer to the window's framebuffer; returns whether it changed."""
         size = self.window.framebuffer_size
-        if size != self.renderer.size:
-            self.renderer.resize(*size)
-            self._present_fbo.release()
-            self._present_fbo = self.ctx.framebuffer(color_attachments=[self.renderer.output])
+        if size == self.renderer.size:
+            return False
+        self.renderer.resize(*size)
+        self._present_fbo.release()
+        self._present_fbo = self.ctx.framebuffer(color_attachments=[self.renderer.output])
+        return True
 
     # -- keys ---------------------------------------------------------------------------------
 

@@ -199,3 +199,31 @@ def test_leading_and_trailing_edges_of_a_burst(tmp_path: Path) -> None:
     watcher._record(str(path), whole=True, now=12.0)  # a later save: a new burst, at once
     assert watcher.poll(now=12.0) == {p}
     assert watcher.poll(now=13.0) == set()  # nothing after it: no trailing hand-out
+
+
+def test_due_says_when_a_change_will_be_ready_and_events_call_on_event(tmp_path: Path) -> None:
+    path = tmp_path / "a.usda"
+    path.write_text("0")
+    watcher = FileWatcher(debounce=0.05)
+    watcher.watch_file(path)
+    assert watcher.due(now=1.0) is None
+    watcher._record(str(path), now=1.0)  # not whole: waits out the interval
+    assert watcher.due(now=1.02) == pytest.approx(0.03)
+    assert watcher.due(now=1.06) == 0.0 and watcher.poll(now=1.06) == {path.resolve()}
+    watcher._record(str(path), whole=True, now=2.0)
+    assert watcher.due(now=2.0) == 0.0  # a whole save: now
+    assert watcher.poll(now=2.0) == {path.resolve()} and watcher.due(now=2.01) is None
+
+    calls: list[float] = []
+    watcher.on_event = lambda: calls.append(time.monotonic())
+    with watcher:
+        time.sleep(0.1)
+        path.write_text("1")
+        deadline = time.monotonic() + 2
+        while not calls and time.monotonic() < deadline:
+            time.sleep(0.005)
+        (tmp_path / "unwatched.txt").write_text("x")
+        time.sleep(0.2)
+    assert calls  # from the observer's thread
+    assert watcher.poll() == {path.resolve()}
+    assert len(calls) <= 3  # the write's events (modified, closed); not the unwatched file's

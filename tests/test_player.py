@@ -61,3 +61,82 @@ def test_without_a_display_one_clear_message(tmp_path: Path) -> None:
     assert result.returncode == 2
     assert "xvfb-run" in result.stderr and "speculum render" in result.stderr
     assert "Traceback" not in result.stderr
+
+
+# Drives Player.turn() -- what Player.run repeats -- for a while, then has a thread save the scene
+# with the cube moved, and reports what the loop did (JSON on stdout).
+ON_DEMAND_DRIVER = r"""
+import json, sys, threading, time
+from pathlib import Path
+from engine.components import Transform
+from engine.player import Player, PlayOptions
+
+scene, continuous, edit = Path(sys.argv[1]), sys.argv[2] == "continuous", sys.argv[3] == "edit"
+player = Player(PlayOptions(scene=scene, size=(48, 32), vsync=False, continuous=continuous))
+out = {}
+try:
+    start = time.monotonic()
+    while time.monotonic() - start < 1.5:
+        player.turn()
+    out["frames"] = len(player.frame_times)
+    out["waits"] = player.waits
+    if edit:
+        world = player.app.world
+        cube = world.entity("/World/Cube")
+        text = scene.read_text()
+        assert "(0, 0.9, 0)" in text
+        written = []
+        def save():
+            written.append(time.monotonic())
+            scene.write_text(text.replace("(0, 0.9, 0)", "(0, 0.5, 0)"))
+        threading.Timer(0.3, save).start()
+        before = len(player.frame_times)
+        deadline = time.monotonic() + 5
+        while time.monotonic() < deadline and world.component(cube, Transform).translation.y != 0.5:
+            player.turn()
+        out["moved"] = world.component(cube, Transform).translation.y == 0.5
+        out["latency"] = time.monotonic() - written[0]
+        while player.turn():  # draw until the player would wait again
+            pass
+        out["frames_for_the_edit"] = len(player.frame_times) - before
+finally:
+    player.close()
+print(json.dumps(out))
+"""
+
+
+def drive(scene: Path, *args: str) -> dict[str, float]:
+    import json
+
+    assert XVFB_RUN is not None
+    result = subprocess.run([XVFB_RUN, "-a", "-s", "-screen 0 640x480x24", sys.executable, "-c", ON_DEMAND_DRIVER,
+                             str(scene), *args], capture_output=True, text=True, timeout=240)
+    assert result.returncode == 0, result.stderr
+    return json.loads(result.stdout.strip().splitlines()[-1])  # type: ignore[no-any-return]
+
+
+def test_on_demand_the_player_waits_until_a_save_wakes_it(tmp_path: Path) -> None:
+    from engine.player import SETTLE_FRAMES
+
+    scene = write_scene(tmp_path / "cube.usda")
+    idle = drive(scene, "on-demand", "edit")
+    assert idle["frames"] == SETTLE_FRAMES  # nothing changed after the first frames: it waited
+    assert idle["waits"] >= 1
+    assert idle["moved"] and idle["latency"] < 1.0  # the save woke it: drawn at once
+    assert 1 <= idle["frames_for_the_edit"] <= SETTLE_FRAMES + 1  # then it settled and waited again
+    busy = drive(scene, "continuous", "no-edit")
+    assert busy["waits"] == 0 and busy["frames"] > 2 * SETTLE_FRAMES
+
+
+def test_a_script_that_animates_keeps_the_player_drawing(tmp_path: Path) -> None:
+    from pxr import Sdf, Usd
+
+    from engine.player import SETTLE_FRAMES
+
+    scene = write_scene(tmp_path / "cube.usda")
+    stage = Usd.Stage.Open(str(scene))
+    stage.GetPrimAtPath("/World/Cube").CreateAttribute("engine:scripts", Sdf.ValueTypeNames.StringArray).Set(
+        ["Rotator"])
+    stage.GetRootLayer().Save()
+    spinning = drive(scene, "on-demand", "no-edit")
+    assert spinning["waits"] == 0 and spinning["frames"] > 2 * SETTLE_FRAMES

@@ -527,3 +527,38 @@ def test_annotations_are_evaluated_in_the_scripts_module() -> None:
     params = parameters(Aliased)
     assert params["direction"].kind == "vec3" and params["direction"].annotation == "Vector"
     assert params["weight"].kind == "float" and params["weight"].optional
+
+
+def test_the_app_knows_whether_a_running_script_animates() -> None:
+    """What the player's on-demand drawing asks: FlyCamera moves only on input; Rotator animates;
+    a script without update() cannot; a failed script no longer runs."""
+    from engine.scripts.builtins import FlyCamera, Rotator
+
+    class Still(Script):
+        def on_start(self) -> None:
+            pass
+
+    class Broken(Script):
+        def update(self, dt: float) -> None:
+            raise RuntimeError("boom")
+
+    app = App(World())
+    world = app.world
+    camera = world.spawn("/Camera")
+    attach(world, camera, FlyCamera(), Still())
+    app.step(1 / 60)
+    assert not app.scripts.animating()
+    app.input.press("w")
+    assert app.input.active()
+    app.step(1 / 60)
+    app.input.release("w")
+    app.step(1 / 60)
+    assert not app.input.active()  # the release was the last frame's
+    broken = world.spawn("/Broken")
+    attach(world, broken, Broken())
+    app.step(1 / 60)  # raises inside update: logged, stopped
+    assert not app.scripts.animating()
+    attach(world, world.spawn("/Spinner"), Rotator())
+    app.step(1 / 60)
+    assert app.scripts.animating()
+    app.close()

@@ -76,9 +76,9 @@ class Writer:
 class Loop:
     """The player on a scene, stepped frame by frame, counting the changes its reload handles."""
 
-    def __init__(self, scene: Path, shaders: Path, size: tuple[int, int], writer: Writer) -> None:
+    def __init__(self, scene: Path, shaders: Path, size: tuple[int, int], writer: Writer, continuous: bool) -> None:
         self.writer = writer
-        self.player = Player(PlayOptions(scene=scene, size=size, vsync=False, shaders=shaders))
+        self.player = Player(PlayOptions(scene=scene, size=size, vsync=False, shaders=shaders, continuous=continuous))
         self.handled = 0
         self.handled_at = 0.0
         self.player.reload.on("count", lambda p: True, self._count)
@@ -95,11 +95,29 @@ class Loop:
         self.handled += 1
         self.handled_at = time.monotonic()
 
-    def frame(self) -> None:
+    def frame(self, timeout: float = 5.0) -> None:
+        """Turns of the player's loop (Player.turn, what Player.run repeats) until one draws."""
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            t0 = time.monotonic()
+            if self.player.turn():
+                self.frame_starts.append(t0)
+                self.frame_times.append(time.monotonic() - t0)
+                return
+        raise RuntimeError(f"the player drew nothing for {timeout} s")
+
+    def draw(self) -> None:
+        """One frame, drawn whether or not anything changed (to time the frame)."""
         t0 = time.monotonic()
-        self.frame_starts.append(t0)
         self.player.frame()
         self.frame_times.append(time.monotonic() - t0)
+
+    def settle(self) -> None:
+        """Draw until the player would wait (on demand; continuous: three frames)."""
+        for _ in range(3 if not self.player.on_demand else 50):
+            if self.player.on_demand and self.player._settle <= 0:
+                return
+            self.frame()
 
     def frame_time(self) -> float:
         """Median of the last few frames, seconds."""
@@ -140,11 +158,9 @@ def shader_case(loop: Loop, shaders: Path, edits: int) -> list[float]:
     out = []
     for i in range(edits):
         out.append(loop.latency(lighting, original + f"\n// edit {i}\n"))
-        for _ in range(3):
-            loop.frame()
+        loop.settle()
     lighting.write_text(original)
-    for _ in range(3):
-        loop.frame()
+    loop.settle()
     return out
 
 
@@ -156,8 +172,9 @@ def attribute_case(loop: Loop, layer: Path, pattern: str, make: Callable[[int], 
     out = []
     for i in range(edits):
         out.append(loop.latency(layer, original[: match.start()] + make(i) + original[match.end():]))
-        for _ in range(3):
-            loop.frame()
+        loop.settle()
+    layer.write_text(original)
+    loop.settle()
     return out
 
 
@@ -165,14 +182,17 @@ Row = tuple[str, list[float], float, tuple[list[float], list[int]]]
 Cases = Callable[["Loop"], list[tuple[str, list[float], tuple[list[float], list[int]]]]]
 
 
-def measure(scene: Path, shaders: Path, size: tuple[int, int], writer: Writer, cases: Cases) -> tuple[list[Row], str]:
+def measure(scene: Path, shaders: Path, size: tuple[int, int], writer: Writer, cases: Cases,
+            continuous: bool) -> tuple[list[Row], str]:
     """Open the player on `scene`; `cases` returns (name, latencies, Loop.take_handled())."""
-    loop = Loop(scene, shaders, size, writer)
+    loop = Loop(scene, shaders, size, writer, continuous)
     try:
         for _ in range(5):
-            loop.frame()
+            loop.draw()
         frame = loop.frame_time()
-        rows = [(name, values, frame, handled) for name, values, handled in cases(loop)]
+        loop.settle()
+        mode = "continuous" if continuous else "on demand"
+        rows = [(f"{name}, {mode}", values, frame, handled) for name, values, handled in cases(loop)]
         return rows, loop.renderer_name()
     finally:
         loop.close()
@@ -204,11 +224,13 @@ def main() -> None:
             return [("shader edit, demo", shader, shader_handled),
                     ("attribute edit, demo", attribute, loop.take_handled())]
 
-        try:
-            demo_rows, renderer = measure(demo, shaders, size, writer, demo_cases)
-        except NoDisplayError as error:
-            raise SystemExit(f"{error}\nThis benchmark drives the player: run it under xvfb-run.") from None
-        rows += demo_rows
+        renderer = ""
+        for continuous in (False, True):
+            try:
+                demo_rows, renderer = measure(demo, shaders, size, writer, demo_cases, continuous)
+            except NoDisplayError as error:
+                raise SystemExit(f"{error}\nThis benchmark drives the player: run it under xvfb-run.") from None
+            rows += demo_rows
         if USD_WG.is_dir():
             vfx = work / "intent-vfx"
             shutil.copytree(USD_WG / "intent-vfx", vfx)
@@ -219,7 +241,8 @@ def main() -> None:
                                         lambda i: f"double3 xformOp:translate = (0.7, {0.01 * i}, 0)", args.edits)
                 return [("attribute edit, teapotScene_layout", values, loop.take_handled())]
 
-            rows += measure(layout, shaders, size, writer, teapot_cases)[0]
+            for continuous in (False, True):
+                rows += measure(layout, shaders, size, writer, teapot_cases, continuous)[0]
     writer.close()
     machine = f"{platform.machine()}, Python {platform.python_version()}, {renderer}"
     if args.markdown:

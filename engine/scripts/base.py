@@ -36,6 +36,11 @@ class Script:
     #: The id a scene names a built-in script by; defaults to the class name. (A package's script
     #: is named by its entry point, a scene folder's by its module.)
     script_id: ClassVar[str] = ""
+    #: Whether update() may change the world by itself, without input (an animation, a simulation).
+    #: The player renders on demand, only when something changed, while no running script of a
+    #: class that animates is attached; a script that moves things only in answer to input (like
+    #: FlyCamera) sets this False.
+    animates: ClassVar[bool] = True
 
     #: The entity the script is attached to (-1 before it is attached).
     entity: int = -1

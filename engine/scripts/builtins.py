@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import math
+from typing import ClassVar
 
 import numpy as np
 from pyglm import glm
@@ -47,6 +48,8 @@ class FlyCamera(Script):
     times faster. Looking keeps the horizon level (yaw about +Y, then pitch), so an authored roll
     goes at the first look.
     """
+
+    animates: ClassVar[bool] = False  # it moves the camera only in answer to input
 
     #: Metres per second.
     speed: float = 3.0

@@ -58,6 +58,11 @@ class ScriptSystem:
         """The scripts as of the last frame, in run order (a copy)."""
         return list(self._scripts)
 
+    def animating(self) -> bool:
+        """Whether a running script (as of the last frame) has an update() of a class that
+        animates (Script.animates): the next frame may differ without any input."""
+        return any(script._running and type(script).animates for script in self._updating)
+
     def process(self, world: World, dt: float) -> None:
         """One frame: on_start for new scripts, update(dt) for all (`dt` in seconds), then the
         destructions scripts asked for."""
