@@ -532,7 +532,7 @@ def test_annotations_are_evaluated_in_the_scripts_module() -> None:
 def test_the_app_knows_whether_a_running_script_animates() -> None:
     """What the player's on-demand drawing asks: FlyCamera moves only on input; Rotator animates;
     a script without update() cannot; a failed script no longer runs."""
-    from engine.scripts.builtins import FlyCamera, Rotator
+    from engine.scripts.builtins import FlyCamera, Orbit, Rotator
 
     class Still(Script):
         def on_start(self) -> None:
@@ -558,6 +558,13 @@ def test_the_app_knows_whether_a_running_script_animates() -> None:
     attach(world, broken, Broken())
     app.step(1 / 60)  # raises inside update: logged, stopped
     assert not app.scripts.animating()
+    orbit = Orbit()
+    attach(world, world.spawn("/Orbiter"), orbit)
+    app.step(1 / 60)
+    assert not app.scripts.animating()  # an Orbit without a speed waits for input
+    orbit.speed = 10.0
+    assert app.scripts.animating()
+    orbit.speed = 0.0
     attach(world, world.spawn("/Spinner"), Rotator())
     app.step(1 / 60)
     assert app.scripts.animating()

@@ -1,7 +1,8 @@
 """Hot-reload latency: from a write on disk to the first presented frame that shows it.
 
-The real player (engine/player.py: a glfw window, here under Xvfb) runs its loop without pause:
-window events, App.step with hot reload first, blit, swap. The edits are written by another process,
+The real player (engine/player.py: a glfw window, here under Xvfb) runs its loop as Player.run
+does (Player.turn: window events, App.step with hot reload first, blit, swap; or, drawing on demand
+with nothing changed, a wait that input or the file watcher ends). The edits are written by another process,
 as an editor's save would be, each at a random moment of the loop (uniform over one frame time), so
 that the wait for the frame in flight is what a save meets: neither always a whole frame nor never
 one. The clock starts just before the writer opens the file (time.monotonic, CLOCK_MONOTONIC, which
@@ -82,11 +83,12 @@ class Loop:
         self.handled = 0
         self.handled_at = 0.0
         self.player.reload.on("count", lambda p: True, self._count)
-        self.frame_times: list[float] = []
         self.frame_starts: list[float] = []
         #: per edit, the frames that began after the write and before the one that handled it
         #: (0: the change made the first frame after the write)
         self.late: list[int] = []
+        #: per edit, seconds the frame that handled it took (its reload, any recompile, the drawing)
+        self.showing: list[float] = []
         #: seconds from each write to the moment its change was handed out (event, debounce, wait)
         self.to_handler: list[float] = []
         self.random = random.Random(7)
@@ -102,15 +104,12 @@ class Loop:
             t0 = time.monotonic()
             if self.player.turn():
                 self.frame_starts.append(t0)
-                self.frame_times.append(time.monotonic() - t0)
                 return
         raise RuntimeError(f"the player drew nothing for {timeout} s")
 
     def draw(self) -> None:
         """One frame, drawn whether or not anything changed (to time the frame)."""
-        t0 = time.monotonic()
         self.player.frame()
-        self.frame_times.append(time.monotonic() - t0)
 
     def settle(self) -> None:
         """Draw until the player would wait (on demand; continuous: three frames)."""
@@ -120,8 +119,8 @@ class Loop:
             self.frame()
 
     def frame_time(self) -> float:
-        """Median of the last few frames, seconds."""
-        return statistics.median(self.frame_times[-5:])
+        """Median of the last few frames (as the player times them: without an idle wait), seconds."""
+        return statistics.median(self.player.frame_times[-5:])
 
     def latency(self, path: Path, text: str, timeout: float = 5.0) -> float:
         """Seconds from the write of `text` to `path` (by the writer, at a random moment within the
@@ -136,14 +135,16 @@ class Loop:
                 start = self.writer.started()
                 self.to_handler.append(self.handled_at - start)
                 self.late.append(sum(1 for t in self.frame_starts[:-1] if t > start))
+                self.showing.append(self.player.frame_times[-1])  # the frame alone, without a wait before it
                 return end - start
         raise RuntimeError("the edit was never picked up")
 
-    def take_handled(self) -> tuple[list[float], list[int]]:
-        """The write -> handed out delays, and the frames each change was late by, since the last call."""
-        out, late = self.to_handler, self.late
-        self.to_handler, self.late = [], []
-        return out, late
+    def take_handled(self) -> tuple[list[float], list[int], list[float]]:
+        """Since the last call: the write -> handed out delays, the frames each change was late by,
+        and the times of the frames that showed them."""
+        out = self.to_handler, self.late, self.showing
+        self.to_handler, self.late, self.showing = [], [], []
+        return out
 
     def renderer_name(self) -> str:
         return str(self.player.ctx.info["GL_RENDERER"])
@@ -157,7 +158,9 @@ def shader_case(loop: Loop, shaders: Path, edits: int) -> list[float]:
     original = lighting.read_text()
     out = []
     for i in range(edits):
-        out.append(loop.latency(lighting, original + f"\n// edit {i}\n"))
+        # A text never compiled before (a nonce): Mesa's on-disk shader cache, keyed by the source,
+        # would otherwise serve the edits of an earlier run without compiling them.
+        out.append(loop.latency(lighting, original + f"\n// edit {i} {time.time_ns()}\n"))
         loop.settle()
     lighting.write_text(original)
     loop.settle()
@@ -178,8 +181,9 @@ def attribute_case(loop: Loop, layer: Path, pattern: str, make: Callable[[int], 
     return out
 
 
-Row = tuple[str, list[float], float, tuple[list[float], list[int]]]
-Cases = Callable[["Loop"], list[tuple[str, list[float], tuple[list[float], list[int]]]]]
+Handled = tuple[list[float], list[int], list[float]]
+Row = tuple[str, list[float], float, Handled]
+Cases = Callable[["Loop"], list[tuple[str, list[float], Handled]]]
 
 
 def measure(scene: Path, shaders: Path, size: tuple[int, int], writer: Writer, cases: Cases,
@@ -216,7 +220,7 @@ def main() -> None:
         shutil.copytree(scenes_dir(), demo_dir, ignore=shutil.ignore_patterns("__pycache__", "*.py"))
         demo = demo_dir / "shaderballs.usda"
 
-        def demo_cases(loop: Loop) -> list[tuple[str, list[float], tuple[list[float], list[int]]]]:
+        def demo_cases(loop: Loop) -> list[tuple[str, list[float], Handled]]:
             shader = shader_case(loop, shaders, args.edits)
             shader_handled = loop.take_handled()
             attribute = attribute_case(loop, demo, r"double3 xformOp:translate = \([^)]*\)",
@@ -236,7 +240,7 @@ def main() -> None:
             shutil.copytree(USD_WG / "intent-vfx", vfx)
             layout = vfx / "scenes" / "teapotScene_layout.usd"
 
-            def teapot_cases(loop: Loop) -> list[tuple[str, list[float], tuple[list[float], list[int]]]]:
+            def teapot_cases(loop: Loop) -> list[tuple[str, list[float], Handled]]:
                 values = attribute_case(loop, layout, r"double3 xformOp:translate = \(0\.7, 0, 0\)",
                                         lambda i: f"double3 xformOp:translate = (0.7, {0.01 * i}, 0)", args.edits)
                 return [("attribute edit, teapotScene_layout", values, loop.take_handled())]
@@ -248,16 +252,18 @@ def main() -> None:
     if args.markdown:
         print(f"Machine: {machine}; window {args.size}; {args.edits} edits per case; debounce 50 ms\n")
         print("| case | write -> frame presented, median (ms) | max (ms) | write -> change handed out, median (ms) "
-              "| frame time (ms) | edits a frame late |")
-        print("|---|---|---|---|---|---|")
-        for name, values, frame, (handled, late) in rows:
+              "| the frame showing it, median (ms) | frame time (ms) | edits a frame late |")
+        print("|---|---|---|---|---|---|---|")
+        for name, values, frame, (handled, late, showing) in rows:
             print(f"| {name} | {1e3 * statistics.median(values):.0f} | {1e3 * max(values):.0f} | "
-                  f"{1e3 * statistics.median(handled):.0f} | {1e3 * frame:.0f} | {sum(n > 0 for n in late)} |")
+                  f"{1e3 * statistics.median(handled):.0f} | {1e3 * statistics.median(showing):.0f} | "
+                  f"{1e3 * frame:.0f} | {sum(n > 0 for n in late)} |")
     else:
         print(machine)
-        for name, values, frame, (handled, late) in rows:
+        for name, values, frame, (handled, late, showing) in rows:
             print(f"{name:>36}: median {1e3 * statistics.median(values):6.0f} ms, max {1e3 * max(values):6.0f} ms "
-                  f"(frame {1e3 * frame:.0f} ms; handed out after {1e3 * statistics.median(handled):.0f} ms; "
+                  f"(handed out after {1e3 * statistics.median(handled):.0f} ms, that frame "
+                  f"{1e3 * statistics.median(showing):.0f} ms, frames {1e3 * frame:.0f} ms; "
                   f"{sum(n > 0 for n in late)} of {len(late)} a frame late)")
 
 

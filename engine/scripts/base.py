@@ -37,9 +37,9 @@ class Script:
     #: is named by its entry point, a scene folder's by its module.)
     script_id: ClassVar[str] = ""
     #: Whether update() may change the world by itself, without input (an animation, a simulation).
-    #: The player renders on demand, only when something changed, while no running script of a
-    #: class that animates is attached; a script that moves things only in answer to input (like
-    #: FlyCamera) sets this False.
+    #: The player draws on demand, only when something changed, while no running script animates
+    #: (:meth:`animating`); a script that moves things only in answer to input (like FlyCamera)
+    #: sets this False.
     animates: ClassVar[bool] = True
 
     #: The entity the script is attached to (-1 before it is attached).
@@ -67,6 +67,11 @@ class Script:
         self._input: Input | None = None
 
     # -- hooks --------------------------------------------------------------------------------
+
+    def animating(self) -> bool:
+        """Whether this instance's update() may change the world without input now: the class's
+        :attr:`animates`; override when it depends on parameters (Orbit animates only with a speed)."""
+        return self.animates
 
     def on_start(self) -> None:
         """Called once, before the first update."""

@@ -115,6 +115,9 @@ class Orbit(Script):
     #: Distance factor per scroll step (up: closer).
     zoom_factor: float = 1.1
 
+    def animating(self) -> bool:
+        return self.speed != 0.0  # without a speed it moves only in answer to input
+
     def on_start(self) -> None:
         self._target: int | None = None
         if self.target:

@@ -59,9 +59,9 @@ class ScriptSystem:
         return list(self._scripts)
 
     def animating(self) -> bool:
-        """Whether a running script (as of the last frame) has an update() of a class that
-        animates (Script.animates): the next frame may differ without any input."""
-        return any(script._running and type(script).animates for script in self._updating)
+        """Whether a running script (as of the last frame) with an update() animates
+        (Script.animating): the next frame may differ without any input."""
+        return any(script._running and script.animating() for script in self._updating)
 
     def process(self, world: World, dt: float) -> None:
         """One frame: on_start for new scripts, update(dt) for all (`dt` in seconds), then the
