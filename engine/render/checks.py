@@ -13,8 +13,9 @@ def in_range(settings: Any, name: str, lo: float, hi: float) -> None:
         raise ValueError(f"{type(settings).__name__}.{name} must be in [{lo}, {hi}]; got {value}")
 
 
-def one_of(settings: Any, name: str, choices: Sequence[str]) -> None:
+def one_of(settings: Any, name: str, choices: Sequence[object]) -> None:
     """ValueError unless ``settings.name`` is one of `choices`."""
     value = getattr(settings, name)
     if value not in choices:
-        raise ValueError(f"{type(settings).__name__}.{name} must be one of {', '.join(choices)}; got {value!r}")
+        listed = ", ".join(map(str, choices))
+        raise ValueError(f"{type(settings).__name__}.{name} must be one of {listed}; got {value!r}")

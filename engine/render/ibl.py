@@ -43,6 +43,7 @@ import numpy as np
 
 from engine.components.effects import IBL
 from engine.components.render import TextureData
+from engine.render.checks import in_range
 from engine.render.frame import EnvironmentData, FrameData
 from engine.render.shaders import DefineValue, ShaderLibrary
 from engine.render.uniforms import set_uniform
@@ -85,17 +86,14 @@ def check(settings: IBL) -> None:
     size = settings.specular_size
     if not 4 <= size <= 2048 or size & (size - 1):
         raise ValueError(f"IBL.specular_size must be a power of two in [4, 2048]; got {size}")
-    top = int(math.log2(size)) + 1
+    top = int(math.log2(size)) + 1  # levels down to 1 x 1
     if not 2 <= settings.specular_levels <= top:
         raise ValueError(
             f"IBL.specular_levels must be in [2, {top}] for specular_size {size}; got {settings.specular_levels}"
         )
-    if not 1 <= settings.specular_samples <= 4096:
-        raise ValueError(f"IBL.specular_samples must be in [1, 4096]; got {settings.specular_samples}")
-    if not 8 <= settings.dfg_size <= 512:
-        raise ValueError(f"IBL.dfg_size must be in [8, 512]; got {settings.dfg_size}")
-    if not 16 <= settings.dfg_samples <= 65536:
-        raise ValueError(f"IBL.dfg_samples must be in [16, 65536]; got {settings.dfg_samples}")
+    in_range(settings, "specular_samples", 1, 4096)
+    in_range(settings, "dfg_size", 8, 512)
+    in_range(settings, "dfg_samples", 16, 65536)
 
 
 def cache_dir(settings: IBL) -> Path:

@@ -34,6 +34,7 @@ import numpy as np
 
 from engine.components.effects import Lighting, Shadows
 from engine.render import gbuffer, shadows
+from engine.render.checks import in_range
 from engine.render.frame import FrameData, LightData
 from engine.render.ibl import IBLPass
 from engine.render.shaders import DefineValue, ShaderLibrary
@@ -121,10 +122,8 @@ def defines(
 ) -> dict[str, DefineValue]:
     """The #defines lighting.comp is compiled with for `settings` (ValueError on a bad value)."""
     check_view(settings.view)
-    lo, hi = MAX_LIGHTS_RANGE
+    in_range(settings, "max_directional_lights", *MAX_LIGHTS_RANGE)
     count = settings.max_directional_lights
-    if not lo <= count <= hi:
-        raise ValueError(f"Lighting.max_directional_lights must be in [{lo}, {hi}]; got {count}")
     out: dict[str, DefineValue] = {"LOCAL_SIZE": LOCAL_SIZE, "MAX_DIRECTIONAL_LIGHTS": count}
     canonical = [v for v in VIEWS if v not in ALIASES]
     out.update({view_define(name): i for i, name in enumerate(canonical)})

@@ -35,6 +35,7 @@ import moderngl
 import numpy as np
 
 from engine.components.effects import Shadows
+from engine.render.checks import in_range, one_of
 from engine.render.frame import Draw, FrameData, LightData
 from engine.render.meshes import InstanceCache, MeshCache
 from engine.render.shaders import DefineValue, ShaderLibrary
@@ -57,16 +58,10 @@ _LUMA = np.array([0.2126, 0.7152, 0.0722])
 
 def check(settings: Shadows) -> None:
     """ValueError naming the field when `settings` is out of range."""
-    if not 1 <= settings.cascades <= MAX_CASCADES:
-        raise ValueError(f"Shadows.cascades must be in [1, {MAX_CASCADES}]; got {settings.cascades}")
-    lo, hi = RESOLUTION_RANGE
-    if not lo <= settings.resolution <= hi:
-        raise ValueError(f"Shadows.resolution must be in [{lo}, {hi}]; got {settings.resolution}")
-    if settings.filter_size not in FILTER_SIZES:
-        sizes = ", ".join(map(str, FILTER_SIZES))
-        raise ValueError(f"Shadows.filter_size must be one of {sizes}; got {settings.filter_size}")
-    if not 0.0 <= settings.split_lambda <= 1.0:
-        raise ValueError(f"Shadows.split_lambda must be in [0, 1]; got {settings.split_lambda}")
+    in_range(settings, "cascades", 1, MAX_CASCADES)
+    in_range(settings, "resolution", *RESOLUTION_RANGE)
+    one_of(settings, "filter_size", FILTER_SIZES)
+    in_range(settings, "split_lambda", 0, 1)
     if settings.max_distance <= 0.0:
         raise ValueError(f"Shadows.max_distance must be > 0; got {settings.max_distance}")
 

@@ -17,6 +17,7 @@ import moderngl
 import numpy as np
 
 from engine.render import gbuffer, lighting
+from engine.render.checks import in_range
 from engine.render.frame import FrameData
 from engine.render.ibl import IBLPass
 from engine.render.shaders import ShaderLibrary
@@ -56,8 +57,7 @@ class SkyPass:
         maps = self.ibl.maps
         if settings is None or maps is None or frame.lighting.view not in lighting.SKY_VIEWS:
             return
-        if not 0.0 <= settings.blur <= 1.0:
-            raise ValueError(f"Sky.blur must be in [0, 1]; got {settings.blur}")
+        in_range(settings, "blur", 0, 1)
         program = self.shaders.program(VERTEX, FRAGMENT)
         ctx = self.ctx
         fbo = self.framebuffer()

@@ -24,6 +24,7 @@ import moderngl
 from engine.components.effects import Tonemap
 from engine.components.render import Camera
 from engine.render import lighting
+from engine.render.checks import one_of
 from engine.render.frame import FrameData
 from engine.render.shaders import DefineValue, ShaderLibrary
 from engine.render.targets import Targets
@@ -41,10 +42,7 @@ EXPOSURE_MODES = ("camera", "manual")
 
 def exposure_scale(settings: Tonemap, camera: Camera) -> float:
     """The linear factor on radiance before the curve (see the module docstring)."""
-    if settings.exposure_mode not in EXPOSURE_MODES:
-        raise ValueError(
-            f"Tonemap.exposure_mode must be one of {', '.join(EXPOSURE_MODES)}; got {settings.exposure_mode!r}"
-        )
+    one_of(settings, "exposure_mode", EXPOSURE_MODES)
     compensation = 2.0 ** float(settings.exposure)
     if settings.exposure_mode == "manual":
         return compensation * 2.0 ** -float(settings.ev100)
@@ -65,8 +63,7 @@ def exposure_scale(settings: Tonemap, camera: Camera) -> float:
 
 def defines(settings: Tonemap, raw: bool = False) -> dict[str, DefineValue]:
     """The #defines tonemap.comp is compiled with (ValueError on an unknown curve)."""
-    if settings.curve not in CURVES:
-        raise ValueError(f"Tonemap.curve must be one of {', '.join(CURVES)}; got {settings.curve!r}")
+    one_of(settings, "curve", CURVES)
     names = [*CURVES, "raw"]
     out: dict[str, DefineValue] = {"LOCAL_SIZE": LOCAL_SIZE}
     out.update({f"CURVE_{name.upper()}": i for i, name in enumerate(names)})
