@@ -156,11 +156,17 @@ class Loop:
 def shader_case(loop: Loop, shaders: Path, edits: int) -> list[float]:
     lighting = shaders / "lighting" / "lighting.comp"
     original = lighting.read_text()
+    marker = "imageStore(u_hdr, pixel"
+    if marker not in original:
+        raise RuntimeError(f"{lighting}: no {marker!r} to edit before")
     out = []
     for i in range(edits):
-        # A text never compiled before (a nonce): Mesa's on-disk shader cache, keyed by the source,
-        # would otherwise serve the edits of an earlier run without compiling them.
-        out.append(loop.latency(lighting, original + f"\n// edit {i} {time.time_ns()}\n"))
+        # A change of the code (a scale of 1 + a few 1e-7 on the lit colour), with a constant never
+        # compiled before: Mesa's on-disk shader cache, keyed by the source, would otherwise serve
+        # the edits of an earlier run without compiling them.
+        scale = 1.0 + 1e-7 * (1 + time.time_ns() % 9)
+        edited = original.replace(marker, f"color *= {scale!r}; // edit {i} {time.time_ns()}\n    {marker}", 1)
+        out.append(loop.latency(lighting, edited))
         loop.settle()
     lighting.write_text(original)
     loop.settle()
