@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import logging
 import statistics
+import threading
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -154,12 +155,25 @@ class Window:
     def set_title(self, title: str) -> None:
         glfw.set_window_title(self.handle, title)
 
+    def context(self) -> moderngl.Context:
+        """The window's GL context, current on this thread."""
+        return moderngl.create_context(require=430)
+
+    def screen(self, ctx: moderngl.Context) -> moderngl.Framebuffer:
+        """Where a frame is presented: the window's default framebuffer."""
+        return ctx.screen
+
     def poll(self) -> None:
         glfw.poll_events()
 
     def wait(self, timeout: float) -> None:
-        """Sleep until an event comes (input, a resize, ``glfw.post_empty_event``) or `timeout` s."""
+        """Sleep until an event comes (input, a resize, :meth:`wake`) or `timeout` seconds pass."""
         glfw.wait_events_timeout(timeout)
+
+    @staticmethod
+    def wake() -> None:
+        """End a :meth:`wait` from any thread (``glfw.post_empty_event`` may be called from any)."""
+        glfw.post_empty_event()
 
     def swap(self) -> None:
         glfw.swap_buffers(self.handle)
@@ -169,18 +183,69 @@ class Window:
         glfw.terminate()
 
 
-class Player:
-    """One window on one scene: the App, its renderer, the player's keys and hot reload."""
+class HeadlessWindow:
+    """A stand-in for :class:`Window` without a display: a headless EGL context (on a GPU machine,
+    the GPU's driver) and an offscreen framebuffer that frames are presented to; no input ever
+    comes, :meth:`wake` ends a :meth:`wait`, and :meth:`swap` waits for the GPU. For measuring the
+    player's loop where no window can open (tools/bench_reload.py --headless)."""
 
-    def __init__(self, options: PlayOptions) -> None:
+    def __init__(self, size: tuple[int, int], input_state: Input) -> None:
+        from engine.render.gpu import create_context
+
+        self.input = input_state
+        self.damaged = False
+        self.framebuffer_size = size
+        self._ctx = create_context()
+        self._screen = self._ctx.simple_framebuffer(size, components=4)
+        self._woken = threading.Event()
+        self._closed = False
+
+    def context(self) -> moderngl.Context:
+        return self._ctx
+
+    def screen(self, ctx: moderngl.Context) -> moderngl.Framebuffer:
+        return self._screen
+
+    def poll(self) -> None:
+        pass
+
+    def wait(self, timeout: float) -> None:
+        self._woken.wait(timeout)
+        self._woken.clear()
+
+    def wake(self) -> None:
+        self._woken.set()
+
+    def swap(self) -> None:
+        self._ctx.finish()
+
+    def set_title(self, title: str) -> None:
+        self.title = title
+
+    def should_close(self) -> bool:
+        return self._closed
+
+    def close(self) -> None:
+        self._closed = True
+
+    def destroy(self) -> None:
+        self._screen.release()
+        self._ctx.release()
+
+
+class Player:
+    """One window on one scene: the App, its renderer, the player's keys and hot reload. `window`:
+    a :class:`HeadlessWindow` to run without a display (default: a glfw :class:`Window`)."""
+
+    def __init__(self, options: PlayOptions, window: Window | HeadlessWindow | None = None) -> None:
         from engine.hotreload import HotReload
         from engine.session import apply_camera_overrides, open_scene
 
         self.options = options
-        self.window = Window(options.size, "Speculum", Input(), fullscreen=options.fullscreen,
-                             vsync=options.vsync)
+        self.window = window if window is not None else Window(
+            options.size, "Speculum", Input(), fullscreen=options.fullscreen, vsync=options.vsync)
         try:
-            self.ctx = moderngl.create_context(require=430)
+            self.ctx = self.window.context()
             world, self.loaded = open_scene(options.scene, options.camera, trust=options.trust)
             apply_camera_overrides(world, options.overrides, options.view)
         except Exception:
@@ -239,7 +304,7 @@ class Player:
         watch_scene(self.reload, self.scene_reloader)
         watch_textures(self.reload, self.app.world)
         watch_scripts(self.reload, self.app.world, self.scene_path.parent / "scripts")
-        self.reload.watcher.on_event = glfw.post_empty_event  # wakes an idle wait (any thread may call it)
+        self.reload.watcher.on_event = self.window.wake  # ends an idle wait (from the observer's thread)
         self.reload.start()
 
     # -- the loop -----------------------------------------------------------------------------
@@ -306,7 +371,7 @@ class Player:
 
     def _present(self) -> None:
         """Blit the renderer's sRGB output into the window (same size: _follow_window_size ran)."""
-        self.ctx.copy_framebuffer(self.ctx.screen, self._present_fbo)
+        self.ctx.copy_framebuffer(self.window.screen(self.ctx), self._present_fbo)
 
     def _follow_window_size(self) -> bool:
         """Resize the renderer to the window's framebuffer; returns whether it changed."""

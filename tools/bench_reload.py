@@ -13,6 +13,9 @@ teapotScene_layout (about 6,000 prims); 20 edits each, medians. Copies of the fi
 temporary folder.
 
     xvfb-run -a -s "-screen 0 1280x720x24" python tools/bench_reload.py [--edits 20] [--size 320x180] [--markdown]
+    python tools/bench_reload.py --headless ...   # no display: the same loop, presented offscreen
+                                                  # (engine.player.HeadlessWindow); on a GPU machine
+                                                  # this is how its driver is measured
 """
 
 from __future__ import annotations
@@ -31,7 +34,8 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-from engine.player import NoDisplayError, Player, PlayOptions
+from engine.input import Input
+from engine.player import HeadlessWindow, NoDisplayError, Player, PlayOptions
 from engine.resources import scenes_dir, shaders_dir
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -77,9 +81,11 @@ class Writer:
 class Loop:
     """The player on a scene, stepped frame by frame, counting the changes its reload handles."""
 
-    def __init__(self, scene: Path, shaders: Path, size: tuple[int, int], writer: Writer, continuous: bool) -> None:
+    def __init__(self, scene: Path, shaders: Path, size: tuple[int, int], writer: Writer, continuous: bool,
+                 headless: bool) -> None:
         self.writer = writer
-        self.player = Player(PlayOptions(scene=scene, size=size, vsync=False, shaders=shaders, continuous=continuous))
+        options = PlayOptions(scene=scene, size=size, vsync=False, shaders=shaders, continuous=continuous)
+        self.player = Player(options, window=HeadlessWindow(size, Input()) if headless else None)
         self.handled = 0
         self.handled_at = 0.0
         self.player.reload.on("count", lambda p: True, self._count)
@@ -193,9 +199,9 @@ Cases = Callable[["Loop"], list[tuple[str, list[float], Handled]]]
 
 
 def measure(scene: Path, shaders: Path, size: tuple[int, int], writer: Writer, cases: Cases,
-            continuous: bool) -> tuple[list[Row], str]:
+            continuous: bool, headless: bool) -> tuple[list[Row], str]:
     """Open the player on `scene`; `cases` returns (name, latencies, Loop.take_handled())."""
-    loop = Loop(scene, shaders, size, writer, continuous)
+    loop = Loop(scene, shaders, size, writer, continuous, headless)
     try:
         for _ in range(5):
             loop.draw()
@@ -213,6 +219,9 @@ def main() -> None:
     parser.add_argument("--edits", type=int, default=20)
     parser.add_argument("--size", default="320x180")
     parser.add_argument("--markdown", action="store_true")
+    parser.add_argument("--headless", action="store_true",
+                        help="no window: the player presents to an offscreen framebuffer of a headless EGL "
+                             "context (a GPU machine's driver), its swap a glFinish")
     args = parser.parse_args()
     w, h = (int(v) for v in args.size.split("x"))
     size = (w, h)
@@ -237,7 +246,7 @@ def main() -> None:
         renderer = ""
         for continuous in (False, True):
             try:
-                demo_rows, renderer = measure(demo, shaders, size, writer, demo_cases, continuous)
+                demo_rows, renderer = measure(demo, shaders, size, writer, demo_cases, continuous, args.headless)
             except NoDisplayError as error:
                 raise SystemExit(f"{error}\nThis benchmark drives the player: run it under xvfb-run.") from None
             rows += demo_rows
@@ -252,11 +261,12 @@ def main() -> None:
                 return [("attribute edit, teapotScene_layout", values, loop.take_handled())]
 
             for continuous in (False, True):
-                rows += measure(layout, shaders, size, writer, teapot_cases, continuous)[0]
+                rows += measure(layout, shaders, size, writer, teapot_cases, continuous, args.headless)[0]
     writer.close()
     machine = f"{platform.machine()}, Python {platform.python_version()}, {renderer}"
     if args.markdown:
-        print(f"Machine: {machine}; window {args.size}; {args.edits} edits per case; debounce 50 ms\n")
+        where = "headless (EGL, offscreen)" if args.headless else "window"
+        print(f"Machine: {machine}; {where} {args.size}; {args.edits} edits per case; debounce 50 ms\n")
         print("| case | write -> frame presented, median (ms) | max (ms) | write -> change handed out, median (ms) "
               "| the frame showing it, median (ms) | frame time (ms) | edits a frame late |")
         print("|---|---|---|---|---|---|---|")

@@ -1,0 +1,57 @@
+"""The player's loop without a display (HeadlessWindow: EGL and an offscreen framebuffer), in
+process: drawing on demand, woken by a save, presenting what `speculum render` draws."""
+
+from __future__ import annotations
+
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+from test_cli import write_scene
+
+from engine.cli import main
+from engine.components import Transform
+from engine.input import Input
+from engine.player import SETTLE_FRAMES, HeadlessWindow, Player, PlayOptions
+
+
+def test_headless_player_draws_on_demand_and_a_save_wakes_it(tmp_path: Path) -> None:
+    scene = write_scene(tmp_path / "cube.usda")
+    text = scene.read_text()
+    assert "(0, 0.9, 0)" in text
+    player = Player(PlayOptions(scene=scene, size=(48, 32)), window=HeadlessWindow((48, 32), Input()))
+    try:
+        start = time.monotonic()
+        while time.monotonic() - start < 1.0:
+            player.turn()
+        assert len(player.frame_times) == SETTLE_FRAMES and player.waits >= 1
+        presented = player.renderer.read_hdr()
+
+        world = player.app.world
+        cube = world.entity("/World/Cube")
+        assert cube is not None
+        written: list[float] = []
+
+        def save() -> None:
+            written.append(time.monotonic())
+            scene.write_text(text.replace("(0, 0.9, 0)", "(0, 0.5, 0)"))
+
+        threading.Timer(0.2, save).start()
+        drawn = len(player.frame_times)
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline and world.component(cube, Transform).translation.y != 0.5:
+            player.turn()
+        assert world.component(cube, Transform).translation.y == 0.5
+        assert time.monotonic() - written[0] < 1.0
+        assert len(player.frame_times) == drawn + 1  # woken once, drawn once
+    finally:
+        player.close()
+    # What it presented before the save is what `speculum render` draws of the scene as it was (run
+    # after the player is closed: the command makes its own context current).
+    before = tmp_path / "before.usda"
+    before.write_text(text)
+    rendered = tmp_path / "render.npy"
+    assert main(["render", str(before), "-o", str(rendered), "--size", "48x32", "--frames", str(SETTLE_FRAMES)]) == 0
+    np.testing.assert_allclose(presented, np.load(rendered), atol=1e-3)
+    assert presented.std() > 0.01  # something was drawn
