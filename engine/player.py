@@ -5,11 +5,11 @@ fill the App's :class:`~engine.input.Input`, the player's own keys act, ``App.st
 (hot-reload changes first, then the systems), and the renderer's output is blitted to the window.
 
 Frames are drawn on demand (as Blender's viewport, usdview or Bevy's ``desktop_app`` mode do): once
-nothing has changed for :data:`SETTLE_FRAMES` frames -- no input, no file handed out by hot reload,
-no resize -- and no running script animates (``Script.animates``; FlyCamera does not), the player
-waits in glfw for input, and the file watcher wakes it (``glfw.post_empty_event``) when a watched
-file changes, so a save is drawn at once instead of after the frame in flight. ``--continuous`` (or
-``--frames N``, for automation) draws every frame.
+nothing has changed for :data:`SETTLE_FRAMES` frames (more while stochastic SSR accumulates) -- no
+input, no file handed out by hot reload, no resize -- and no running script animates
+(``Script.animating``; FlyCamera does not), the player waits in glfw for input, and the file watcher
+wakes it (``glfw.post_empty_event``) when a watched file changes, so a save is drawn at once instead
+of after the frame in flight. ``--continuous`` (or ``--frames N``, for automation) draws every frame.
 
 Keys (besides the camera's): F1 SSAO, F2 SSR, F3 shadows (each toggles its settings component on
 the camera, where the renderer has that pass), V / shift+V cycle the debug views, F12 screenshot
@@ -20,6 +20,7 @@ on exit a summary of frame times is logged.
 from __future__ import annotations
 
 import logging
+import math
 import statistics
 import threading
 import time
@@ -268,7 +269,7 @@ class Player:
         #: Draw only when something may have changed (see the module docstring).
         self.on_demand = not options.continuous and options.frames is None
         #: Frames still to draw before waiting (on demand).
-        self._settle = SETTLE_FRAMES
+        self._settle = self._settle_frames()
         self._waiting = False
         #: How many times the loop waited instead of drawing (on demand).
         self.waits = 0
@@ -345,6 +346,18 @@ class Player:
         self.frame()
         return True
 
+    def _settle_frames(self) -> int:
+        """Frames to draw after a change before waiting: SETTLE_FRAMES, or as many as the camera's
+        temporal accumulation (stochastic SSR) takes to reach its running mean of 1 / alpha frames."""
+        from engine.components.effects import SSR
+
+        world = self.app.world
+        camera = world.active_camera
+        ssr = world.try_component(camera, SSR) if camera is not None else None
+        if ssr is not None and ssr.mode == "stochastic" and ssr.temporal and ssr.temporal_alpha > 0:
+            return max(SETTLE_FRAMES, math.ceil(1.0 / ssr.temporal_alpha) + 1)
+        return SETTLE_FRAMES
+
     def frame(self) -> None:
         """One frame: window events, the player's keys, the App's frame (hot reload first), then the
         frame presented (blit and swap)."""
@@ -358,7 +371,7 @@ class Player:
         active = self.app.input.active()  # (App.step forgets this frame's input)
         self.app.step(dt)
         changed = active or resized or bool(self.app.reloaded)
-        self._settle = SETTLE_FRAMES if changed else self._settle - 1
+        self._settle = self._settle_frames() if changed else self._settle - 1
         for name, seconds in self.app.timings.items():
             self.stage_times.setdefault(name, []).append(seconds)
         for name, ms in self.renderer.timings.items():

@@ -55,3 +55,15 @@ def test_headless_player_draws_on_demand_and_a_save_wakes_it(tmp_path: Path) -> 
     assert main(["render", str(before), "-o", str(rendered), "--size", "48x32", "--frames", str(SETTLE_FRAMES)]) == 0
     np.testing.assert_allclose(presented, np.load(rendered), atol=1e-3)
     assert presented.std() > 0.01  # something was drawn
+
+
+def test_on_demand_the_player_lets_a_temporal_accumulation_converge(tmp_path: Path) -> None:
+    scene = write_scene(tmp_path / "cube.usda")
+    options = PlayOptions(scene=scene, size=(32, 24), overrides=["ssr.mode=stochastic", "ssr.temporal_alpha=0.25"])
+    player = Player(options, window=HeadlessWindow((32, 24), Input()))
+    try:
+        for _ in range(8):  # draws, then waits (up to IDLE_TIMEOUT each)
+            player.turn()
+        assert len(player.frame_times) == 4 + 1  # 1 / alpha frames to the running mean, and one more
+    finally:
+        player.close()
