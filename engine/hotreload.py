@@ -12,6 +12,8 @@ events, or a temporary file renamed over the original — comes out as one chang
   debounce interval (about 50 ms; the trailing edge). A burst of saves therefore comes out once or
   twice, the last time with the final content. Where the platform reports no close events (watchdog
   gives them on Linux), every change takes the trailing edge.
+* a metadata-only event (chmod, touch) within a save's burst is part of that save (editors set the
+  permissions of the file they just wrote); on its own (``touch scene.usda``) it is a change.
 
 Each change goes to the handlers registered for that path (shader library, scene reconcile, script
 modules, textures), which keep the last good state when the new file is broken.
@@ -150,8 +152,11 @@ class FileWatcher:
                     return True
         return False
 
-    def _record(self, raw: str | bytes, whole: bool = False, now: float | None = None) -> None:
-        """Note an event on `raw`; `whole`: the event ends a save (closed after writing, renamed over)."""
+    def _record(self, raw: str | bytes, whole: bool = False, now: float | None = None, attrib: bool = False) -> None:
+        """Note an event on `raw`. whole: the event ends a save (closed after writing, renamed over).
+        attrib: only the file's metadata changed (chmod, touch): a change of its own (touch to
+        reload), but not a second one right after a save handed out (editors set the permissions
+        of the file they just wrote)."""
         path = Path(raw if isinstance(raw, str) else raw.decode()).resolve()
         if not self._wanted(path):
             return
@@ -160,6 +165,10 @@ class FileWatcher:
             burst = self._pending.get(path)
             if burst is None or now - burst.last >= self.debounce:
                 self._pending[path] = _Burst(now, whole=whole)  # a new burst
+            elif attrib:  # metadata: the save it follows stays as whole as it was
+                burst.last = now
+                if not burst.handed:
+                    burst.dirty = True
             else:
                 burst.last, burst.dirty, burst.whole = now, True, whole
         if self.on_event is not None:
@@ -209,7 +218,8 @@ class _Handler(FileSystemEventHandler):
         if event.is_directory or event.event_type in ("opened", "closed_no_write"):
             return
         dest = getattr(event, "dest_path", "")
-        self.watcher._record(event.src_path, whole=event.event_type == "closed")
+        kind = event.event_type
+        self.watcher._record(event.src_path, whole=kind == "closed", attrib=kind == "attrib")
         if dest:  # a temporary file renamed over the watched one: that save is whole
             self.watcher._record(dest, whole=True)
 

@@ -227,3 +227,46 @@ def test_due_says_when_a_change_will_be_ready_and_events_call_on_event(tmp_path:
     assert calls  # from the observer's thread
     assert watcher.poll() == {path.resolve()}
     assert len(calls) <= 3  # the write's events (modified, closed); not the unwatched file's
+
+
+def test_metadata_after_a_save_is_part_of_it_and_a_touch_alone_reloads(tmp_path: Path) -> None:
+    path = tmp_path / "a.usda"
+    p = path.resolve()
+    watcher = FileWatcher(debounce=0.05)
+    watcher.watch_file(path)
+    watcher._record(str(path), now=1.0)
+    watcher._record(str(path), whole=True, now=1.001)
+    assert watcher.poll(now=1.001) == {p}
+    watcher._record(str(path), attrib=True, now=1.002)  # the editor sets the file's permissions
+    assert watcher.due(now=1.01) is None and watcher.poll(now=1.2) == set()  # one save, one change
+    watcher._record(str(path), attrib=True, now=2.0)  # `touch a.usda`, later: a change of its own
+    assert watcher.poll(now=2.06) == {p}
+    watcher._record(str(path), now=3.0)
+    watcher._record(str(path), whole=True, now=3.001)
+    watcher._record(str(path), attrib=True, now=3.002)  # before the poll: the save is still whole
+    assert watcher.poll(now=3.002) == {p} and watcher.poll(now=3.2) == set()
+
+
+def test_touching_a_watched_file_hands_it_out(tmp_path: Path, watcher: FileWatcher) -> None:
+    scene = tmp_path / "scene.usda"
+    scene.write_text("0")
+    watcher.watch_file(scene)
+    time.sleep(0.1)
+    os.utime(scene)  # metadata only (IN_ATTRIB)
+    assert wait_for(watcher) == {scene.resolve()}
+
+
+def test_a_save_then_its_permissions_is_one_change(tmp_path: Path, watcher: FileWatcher) -> None:
+    scene = tmp_path / "scene.usda"
+    scene.write_text("0")
+    watcher.watch_file(scene)
+    time.sleep(0.1)
+    scene.write_text("1")
+    os.chmod(scene, 0o644)  # as an editor does after writing the file
+    batches = []
+    deadline = time.monotonic() + 0.5
+    while time.monotonic() < deadline:
+        if got := watcher.poll():
+            batches.append(got)
+        time.sleep(0.005)
+    assert batches == [{scene.resolve()}]
