@@ -202,3 +202,43 @@ def test_the_atlas_is_kept_while_nothing_moves(renderer: Renderer) -> None:
     w.component(w.entity("/sun"), Transform).rotation = light_toward((0.2, 1.0, 0.1))
     render_world(renderer, w)
     assert not renderer.shadows.reused
+
+
+def read_atlas(renderer: Renderer) -> np.ndarray:
+    maps = renderer.shadows.maps
+    assert maps is not None
+    w, h = maps.atlas.size
+    return np.frombuffer(maps.atlas.read(), dtype=np.float32).reshape(h, w).copy()
+
+
+def test_moving_one_caster_redraws_only_its_part_of_the_atlas(renderer: Renderer) -> None:
+    """A second box moves: only the rectangles its old and new places cover are redrawn, and the
+    atlas comes out exactly as a full redraw makes it."""
+    from engine.components import Transform
+
+    w = box_scene(settings=Shadows(resolution=256, cascades=2))
+    w.materials["red"] = Material(diffuse_color=(0.6, 0.1, 0.1), roughness=0.8)  # its own draw (not batched)
+    w.spawn("/box2", MeshRenderer("box", "red"), translation=(-1.5, 0.6, -1.0))
+    render_world(renderer, w)
+    full = renderer.shadows.updated
+    assert full == [(0, 0, 512, 512)]  # the first frame draws everything (2 cascades: a 2 x 2 atlas)
+    w.component(w.entity("/box2"), Transform).translation = (-1.3, 0.6, -1.0)
+    render_world(renderer, w)
+    partial = renderer.shadows.updated
+    assert partial and not renderer.shadows.reused
+    assert sum(rw * rh for _, _, rw, rh in partial) < 0.25 * 512 * 512  # a small part of the atlas
+    updated = read_atlas(renderer)
+    renderer.shadows.cache = False
+    render_world(renderer, w)
+    assert renderer.shadows.updated == [(0, 0, 512, 512)]
+    np.testing.assert_array_equal(updated, read_atlas(renderer))
+    moved_back = read_atlas(renderer)
+    renderer.shadows.cache = True
+    w.destroy(w.entity("/box2"))  # a caster removed: its place is cleared
+    render_world(renderer, w)
+    assert renderer.shadows.updated and sum(rw * rh for _, _, rw, rh in renderer.shadows.updated) < 0.25 * 512 * 512
+    without = read_atlas(renderer)
+    assert (without != moved_back).any()
+    renderer.shadows.cache = False
+    render_world(renderer, w)
+    np.testing.assert_array_equal(without, read_atlas(renderer))

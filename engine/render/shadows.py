@@ -19,7 +19,12 @@ for Large-scale Virtual Environments": ``lambda * log + (1 - lambda) * uniform``
 When nothing that shapes the atlas changed since the last frame (the settings, the light, the
 cascades' matrices -- which stay put while the camera does, thanks to the snapping -- and every
 draw's mesh, version, matrices and instances), the atlas is kept as it is and nothing is drawn
-(:attr:`ShadowPass.reused`; set :attr:`ShadowPass.cache` False to redraw every frame).
+(:attr:`ShadowPass.reused`; set :attr:`ShadowPass.cache` False to redraw every frame). When only
+some draws changed (moved, added, removed, edited) and the cascades did not, only the part of each
+tile that their old and new boxes cover is redrawn: that rectangle (a texel wider on each side) is
+cleared, and every caster that reaches it is drawn again with the scissor on it. The depth test
+keeps the nearest depth whatever the order of the draws, so the atlas comes out exactly as a
+redraw of everything would make it (:attr:`ShadowPass.updated` lists the rectangles).
 
 The lighting pass reads :attr:`ShadowPass.maps` (shaders/shadows/lookup.glsl): it picks the first
 cascade holding the pixel, applies the normal-offset and depth biases, and filters with PCF.
@@ -184,15 +189,38 @@ def draw_bounds(draw: Draw, meshes: MeshCache, instances: InstanceCache) -> np.n
     return np.stack([origins[:, :3].min(axis=0) - reach * scale, origins[:, :3].max(axis=0) + reach * scale])
 
 
+def tile_extent(box: np.ndarray, to_tile: np.ndarray) -> np.ndarray:
+    """(2, 3) box in tile coordinates of world box `box` (2, 3): its corners through `to_tile`."""
+    corners = np.array([[x, y, z, 1.0] for x in box[:, 0] for y in box[:, 1] for z in box[:, 2]])
+    tile = corners @ to_tile.T
+    return np.stack([tile[:, :3].min(axis=0), tile[:, :3].max(axis=0)])
+
+
 def casts_into(box: np.ndarray, to_tile: np.ndarray) -> bool:
     """Whether a draw with world box `box` (2, 3) can cast into the tile of `to_tile`: its box, in
     tile coordinates, overlaps the tile across the light and reaches depths <= 1 (not wholly beyond
     the farthest receiver). Depths < 0 (between the light and the tile's nearest caster) cannot
     happen: depth 0 is set by the scene's box."""
-    corners = np.array([[x, y, z, 1.0] for x in box[:, 0] for y in box[:, 1] for z in box[:, 2]])
-    tile = corners @ to_tile.T
-    lo, hi = tile[:, :3].min(axis=0), tile[:, :3].max(axis=0)
+    lo, hi = tile_extent(box, to_tile)
     return bool(hi[0] >= 0.0 and lo[0] <= 1.0 and hi[1] >= 0.0 and lo[1] <= 1.0 and lo[2] <= 1.0)
+
+
+def dirty_rect(boxes: list[np.ndarray], to_tile: np.ndarray, res: int) -> tuple[int, int, int, int] | None:
+    """(x, y, width, height) in texels of one `res`-texel tile covering the world boxes `boxes` that
+    cast into it, a texel wider on each side (rasterisation reaches a pixel whose centre a triangle
+    covers), or None when none does."""
+    lo, hi = np.full(2, np.inf), np.full(2, -np.inf)
+    for box in boxes:
+        if casts_into(box, to_tile):
+            extent = tile_extent(box, to_tile)
+            lo, hi = np.minimum(lo, extent[0, :2]), np.maximum(hi, extent[1, :2])
+    if not np.all(np.isfinite(lo)):
+        return None
+    x0, y0 = (max(0, math.floor(v * res) - 1) for v in lo)
+    x1, y1 = (min(res, math.ceil(v * res) + 1) for v in hi)
+    if x1 <= x0 or y1 <= y0:
+        return None
+    return x0, y0, x1 - x0, y1 - y0
 
 
 class ShadowPass:
@@ -211,17 +239,24 @@ class ShadowPass:
         self.cache = True
         #: Whether this frame kept the last frame's atlas.
         self.reused = False
+        #: The atlas rectangles this frame redrew, (x, y, width, height) in atlas texels (the whole
+        #: atlas when everything was redrawn; empty when it was kept).
+        self.updated: list[tuple[int, int, int, int]] = []
         self._atlas: moderngl.Texture | None = None
         self._fbo: moderngl.Framebuffer | None = None
-        self._signature: bytes | None = None
+        #: What the atlas was last drawn from: the part of the signature that is not the draws, and
+        #: each draw's signature with its world box.
+        self._frame_key: bytes | None = None
+        self._drawn: dict[bytes, list[np.ndarray | None]] = {}
 
     def run(self, frame: FrameData) -> None:
         self.maps = None
         self.reused = False
+        self.updated = []
         settings = frame.shadows
         index = caster(frame.lights)
         if settings is None or index is None:
-            self._signature = None
+            self._frame_key = None
             return
         check(settings)
         bounds = scene_bounds(frame.draws, self.meshes, self.instances)
@@ -230,27 +265,57 @@ class ShadowPass:
         self.maps = maps
         if bounds is not None:
             maps.cascades, maps.fade = self.fit(frame, frame.lights[index], settings, bounds)
-        signature = self._signature_of(frame, maps)
-        if self.cache and signature == self._signature:
-            self.reused = True
+        frame_key = self._frame_key_of(maps)
+        draws = [self._draw_signature(draw) for draw in frame.draws]
+        if self.cache and frame_key == self._frame_key:
+            changed = self._changed_boxes(frame, draws)
+            if not changed:
+                self.reused = True
+                return
+            self._remember(frame, draws)
+            self._fbo_use()
+            if maps.cascades:
+                self._render(frame, maps, changed)
             return
-        self._signature = signature
+        self._frame_key = frame_key
+        self._remember(frame, draws)
         self._fbo_use()
         assert self._fbo is not None
         self._fbo.clear(depth=1.0)
+        self.updated = [(0, 0, *self._fbo.size)]
         if maps.cascades:
-            self._render(frame, maps)
+            self._render(frame, maps, None)
 
     @staticmethod
-    def _signature_of(frame: FrameData, maps: ShadowMaps) -> bytes:
-        """Bytes that change whenever the atlas would (see the module docstring)."""
+    def _frame_key_of(maps: ShadowMaps) -> bytes:
+        """Bytes that change whenever the whole atlas must be redrawn: settings, atlas, cascades."""
         parts: list[bytes] = [repr((maps.settings, maps.atlas.glo)).encode()]
         parts += [np.ascontiguousarray(c.to_tile).tobytes() for c in maps.cascades]
-        for draw in frame.draws:
-            parts.append(repr((draw.mesh_key, id(draw.mesh), draw.mesh.version, draw.instance_key,
-                               id(draw.instances), draw.instance_version)).encode())
-            parts.append(np.ascontiguousarray(draw.world).tobytes())
         return b"|".join(parts)
+
+    @staticmethod
+    def _draw_signature(draw: Draw) -> bytes:
+        """Bytes that change whenever what `draw` casts would (see the module docstring)."""
+        key = repr((draw.mesh_key, id(draw.mesh), draw.mesh.version, draw.instance_key, id(draw.instances),
+                    draw.instance_version)).encode()
+        return key + b"|" + np.ascontiguousarray(draw.world).tobytes()
+
+    def _changed_boxes(self, frame: FrameData, draws: list[bytes]) -> list[np.ndarray | None]:
+        """The world boxes of the draws that are new this frame and of those gone since the last
+        (a moved draw is both: its old box and its new one); None for a draw with no box."""
+        gone = {signature: list(boxes) for signature, boxes in self._drawn.items()}
+        new: list[np.ndarray | None] = []
+        for draw, signature in zip(frame.draws, draws, strict=True):
+            if gone.get(signature):
+                gone[signature].pop()  # the same draw as last frame's
+            else:
+                new.append(draw_bounds(draw, self.meshes, self.instances))
+        return new + [box for boxes in gone.values() for box in boxes]
+
+    def _remember(self, frame: FrameData, draws: list[bytes]) -> None:
+        self._drawn = {}
+        for draw, signature in zip(frame.draws, draws, strict=True):
+            self._drawn.setdefault(signature, []).append(draw_bounds(draw, self.meshes, self.instances))
 
     def fit(
         self, frame: FrameData, light: LightData, settings: Shadows, bounds: np.ndarray
@@ -317,24 +382,45 @@ class ShadowPass:
         self._fbo.use()
         self.ctx.viewport = (0, 0, *self._fbo.size)
 
-    def _render(self, frame: FrameData, maps: ShadowMaps) -> None:
+    def _render(self, frame: FrameData, maps: ShadowMaps, changed: list[np.ndarray | None] | None) -> None:
+        """Draw the casters of every tile (`changed` None: the atlas was cleared), or only of the
+        rectangles of each tile that the world boxes `changed` cover, cleared first."""
         ctx = self.ctx
+        assert self._fbo is not None
         settings = maps.settings
         res = settings.resolution
         n = tiles(settings.cascades)
         to_clip = np.diag([2.0, 2.0, 2.0, 1.0])
         to_clip[:3, 3] = -1.0
         boxes = [draw_bounds(draw, self.meshes, self.instances) for draw in frame.draws]
+        dirty = [b for b in changed if b is not None] if changed is not None else []
         ctx.enable_only(moderngl.DEPTH_TEST)
         ctx.depth_func = "<="
         try:
             for i, cascade in enumerate(maps.cascades):
-                ctx.viewport = ((i % n) * res, (i // n) * res, res, res)
+                origin = ((i % n) * res, (i // n) * res)
+                ctx.viewport = (*origin, res, res)
+                reach = None  # the whole tile
+                if changed is not None:
+                    rect = dirty_rect(dirty, cascade.to_tile, res)
+                    if rect is None:
+                        continue  # nothing that changed casts into this tile
+                    x, y, w, h = rect
+                    self._fbo.scissor = (origin[0] + x, origin[1] + y, w, h)
+                    self._fbo.clear(depth=1.0)
+                    self.updated.append((origin[0] + x, origin[1] + y, w, h))
+                    reach = np.array([[x / res, y / res], [(x + w) / res, (y + h) / res]])
                 projection = to_clip @ cascade.to_tile
                 for draw, box in zip(frame.draws, boxes, strict=True):
-                    if box is not None and casts_into(box, cascade.to_tile):
-                        self._draw(draw, projection)
+                    if box is None or not casts_into(box, cascade.to_tile):
+                        continue
+                    if reach is not None:
+                        lo, hi = tile_extent(box, cascade.to_tile)[:, :2]
+                        if np.any(hi < reach[0]) or np.any(lo > reach[1]):
+                            continue  # casts into the tile, but not into the rectangle redrawn
+                    self._draw(draw, projection)
         finally:
+            self._fbo.scissor = None  # type: ignore[assignment]  # None: scissor test off (moderngl)
             ctx.enable_only(moderngl.NOTHING)
             ctx.depth_func = "<"
 
