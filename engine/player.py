@@ -474,7 +474,8 @@ class Player:
             return
         ms = sorted(1e3 * t for t in self.frame_times)
         lines = [f"{len(ms)} frames: median {statistics.median(ms):.1f} ms, "
-                 f"p95 {ms[int(0.95 * (len(ms) - 1))]:.1f} ms, max {ms[-1]:.1f} ms"]
+                 f"p95 {ms[int(0.95 * (len(ms) - 1))]:.1f} ms, max {ms[-1]:.1f} ms"
+                 + (f"; drawn on demand, {self.waits} waits for a change" if self.waits else "")]
         for name, values in self.stage_times.items():
             lines.append(f"  stage {name}: median {1e3 * statistics.median(values):.2f} ms (CPU)")
         for name, values in self.pass_times.items():
