@@ -163,10 +163,15 @@ class ShadowMaps:
 
 def scene_bounds(draws: list[Draw], meshes: MeshCache, instances: InstanceCache) -> np.ndarray | None:
     """(2, 3) world box of everything drawn, or None when nothing is."""
-    boxes = [b for draw in draws if (b := draw_bounds(draw, meshes, instances)) is not None]
-    if not boxes:
+    return union([draw_bounds(draw, meshes, instances) for draw in draws])
+
+
+def union(boxes: list[np.ndarray | None]) -> np.ndarray | None:
+    """(2, 3) world box holding every box of `boxes` (None: an empty one), or None when all are."""
+    kept = [box for box in boxes if box is not None]
+    if not kept:
         return None
-    stack = np.stack(boxes)
+    stack = np.stack(kept)
     return np.stack([stack[:, 0].min(axis=0), stack[:, 1].max(axis=0)])
 
 
@@ -223,6 +228,20 @@ def dirty_rect(boxes: list[np.ndarray], to_tile: np.ndarray, res: int) -> tuple[
     return x0, y0, x1 - x0, y1 - y0
 
 
+def _changed(drawn: dict[bytes, list[np.ndarray | None]], signatures: list[bytes],
+             boxes: list[np.ndarray | None]) -> list[np.ndarray | None]:
+    """The world boxes of the draws new this frame (`signatures`, `boxes`) and of those of the last
+    (`drawn`: signature -> boxes) gone since: a moved draw is both, its old box and its new one."""
+    gone = {signature: list(old) for signature, old in drawn.items()}
+    new: list[np.ndarray | None] = []
+    for signature, box in zip(signatures, boxes, strict=True):
+        if gone.get(signature):
+            gone[signature].pop()  # the same draw as last frame's
+        else:
+            new.append(box)
+    return new + [box for old in gone.values() for box in old]
+
+
 class ShadowPass:
     """Renders the shadow atlas of the frame's shadowed light (nothing without Shadows settings)."""
 
@@ -259,32 +278,34 @@ class ShadowPass:
             self._frame_key = None
             return
         check(settings)
-        bounds = scene_bounds(frame.draws, self.meshes, self.instances)
+        boxes = [draw_bounds(draw, self.meshes, self.instances) for draw in frame.draws]
+        bounds = union(boxes)
         atlas = self._atlas_for(settings)
         maps = ShadowMaps(index, atlas, settings)
         self.maps = maps
         if bounds is not None:
             maps.cascades, maps.fade = self.fit(frame, frame.lights[index], settings, bounds)
         frame_key = self._frame_key_of(maps)
-        draws = [self._draw_signature(draw) for draw in frame.draws]
-        if self.cache and frame_key == self._frame_key:
-            changed = self._changed_boxes(frame, draws)
-            if not changed:
-                self.reused = True
-                return
-            self._remember(frame, draws)
-            self._fbo_use()
-            if maps.cascades:
-                self._render(frame, maps, changed)
+        signatures = [self._draw_signature(draw) for draw in frame.draws]
+        drawn = self._drawn
+        self._drawn = {}
+        for signature, box in zip(signatures, boxes, strict=True):
+            self._drawn.setdefault(signature, []).append(box)
+        changed = _changed(drawn, signatures, boxes) if self.cache and frame_key == self._frame_key else None
+        if changed is not None and not changed:
+            self.reused = True
             return
-        self._frame_key = frame_key
-        self._remember(frame, draws)
         self._fbo_use()
         assert self._fbo is not None
+        if changed is not None:
+            if maps.cascades:
+                self._render(frame, maps, boxes, changed)
+            return
+        self._frame_key = frame_key
         self._fbo.clear(depth=1.0)
         self.updated = [(0, 0, *self._fbo.size)]
         if maps.cascades:
-            self._render(frame, maps, None)
+            self._render(frame, maps, boxes, None)
 
     @staticmethod
     def _frame_key_of(maps: ShadowMaps) -> bytes:
@@ -299,23 +320,6 @@ class ShadowPass:
         key = repr((draw.mesh_key, id(draw.mesh), draw.mesh.version, draw.instance_key, id(draw.instances),
                     draw.instance_version)).encode()
         return key + b"|" + np.ascontiguousarray(draw.world).tobytes()
-
-    def _changed_boxes(self, frame: FrameData, draws: list[bytes]) -> list[np.ndarray | None]:
-        """The world boxes of the draws that are new this frame and of those gone since the last
-        (a moved draw is both: its old box and its new one); None for a draw with no box."""
-        gone = {signature: list(boxes) for signature, boxes in self._drawn.items()}
-        new: list[np.ndarray | None] = []
-        for draw, signature in zip(frame.draws, draws, strict=True):
-            if gone.get(signature):
-                gone[signature].pop()  # the same draw as last frame's
-            else:
-                new.append(draw_bounds(draw, self.meshes, self.instances))
-        return new + [box for boxes in gone.values() for box in boxes]
-
-    def _remember(self, frame: FrameData, draws: list[bytes]) -> None:
-        self._drawn = {}
-        for draw, signature in zip(frame.draws, draws, strict=True):
-            self._drawn.setdefault(signature, []).append(draw_bounds(draw, self.meshes, self.instances))
 
     def fit(
         self, frame: FrameData, light: LightData, settings: Shadows, bounds: np.ndarray
@@ -382,9 +386,11 @@ class ShadowPass:
         self._fbo.use()
         self.ctx.viewport = (0, 0, *self._fbo.size)
 
-    def _render(self, frame: FrameData, maps: ShadowMaps, changed: list[np.ndarray | None] | None) -> None:
-        """Draw the casters of every tile (`changed` None: the atlas was cleared), or only of the
-        rectangles of each tile that the world boxes `changed` cover, cleared first."""
+    def _render(self, frame: FrameData, maps: ShadowMaps, boxes: list[np.ndarray | None],
+                changed: list[np.ndarray | None] | None) -> None:
+        """Draw the casters (world boxes `boxes`, one per draw) of every tile (`changed` None: the
+        atlas was cleared), or only of the rectangles of each tile that the world boxes `changed`
+        cover, cleared first."""
         ctx = self.ctx
         assert self._fbo is not None
         settings = maps.settings
@@ -392,7 +398,6 @@ class ShadowPass:
         n = tiles(settings.cascades)
         to_clip = np.diag([2.0, 2.0, 2.0, 1.0])
         to_clip[:3, 3] = -1.0
-        boxes = [draw_bounds(draw, self.meshes, self.instances) for draw in frame.draws]
         dirty = [b for b in changed if b is not None] if changed is not None else []
         ctx.enable_only(moderngl.DEPTH_TEST)
         ctx.depth_func = "<="
