@@ -167,10 +167,10 @@ def shader_case(loop: Loop, shaders: Path, edits: int) -> list[float]:
         raise RuntimeError(f"{lighting}: no {marker!r} to edit before")
     out = []
     for i in range(edits):
-        # A change of the code (a scale of 1 + a few 1e-7 on the lit colour), with a constant never
-        # compiled before: Mesa's on-disk shader cache, keyed by the source, would otherwise serve
-        # the edits of an earlier run without compiling them.
-        scale = 1.0 + 1e-7 * (1 + time.time_ns() % 9)
+        # A change of the code (the lit colour scaled by 1 + (i + 1) 1e-7), and a nonce in a comment
+        # so that no text repeats from run to run: Mesa's on-disk shader cache, keyed by the source,
+        # would otherwise serve the edits of an earlier run without compiling them.
+        scale = 1.0 + 1e-7 * (i + 1)
         edited = original.replace(marker, f"color *= {scale!r}; // edit {i} {time.time_ns()}\n    {marker}", 1)
         out.append(loop.latency(lighting, edited))
         loop.settle()
