@@ -14,12 +14,15 @@ the same folder loads the maps), each in a fresh renderer.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import platform
 import statistics
 import tempfile
 import time
 from pathlib import Path
+
+import numpy as np
 
 from engine import resources
 
@@ -79,6 +82,13 @@ def main(argv: list[str] | None = None) -> int:
     gpu: dict[str, list[float]] = {name: [] for name in PASSES}
     wall: dict[str, list[float]] = {name: [] for name in PASSES}
     frames: dict[str, list[float]] = {"cache off": [], "cache on": []}
+    # One caster moved (10 cm along x) and back, alternately: the shadow pass redraws only where it was
+    # and is (engine/render/shadows.py); the first draw stands for it.
+    moved = dataclasses.replace(frame, draws=list(frame.draws))
+    shift = np.eye(4)
+    shift[0, 3] = 0.1
+    moved.draws[0] = dataclasses.replace(frame.draws[0], world=shift @ frame.draws[0].world)
+    partial: list[float] = []
     renderer.shadows.cache = False
     for _ in range(args.rounds):
         renderer.profile = True
@@ -100,6 +110,13 @@ def main(argv: list[str] | None = None) -> int:
             renderer.read_ldr()
             ctx.finish()
             frames[label].append((time.perf_counter() - t0) * 1e3)
+        renderer.shadows.cache = True
+        steps["shadows"].run(frame)
+        ctx.finish()
+        t0 = time.perf_counter()
+        steps["shadows"].run(moved)
+        ctx.finish()
+        partial.append((time.perf_counter() - t0) * 1e3)
         renderer.shadows.cache = False
 
     def med(values: list[float]) -> str:
@@ -122,6 +139,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| sum of passes | {total_gpu:.1f} | {total_wall:.1f} |")
         print(f"| frame + read_ldr, shadow atlas redrawn | - | {med(frames['cache off'])} |")
         print(f"| frame + read_ldr, shadow atlas kept (static scene) | - | {med(frames['cache on'])} |")
+        print(f"| shadows, one caster moved (the rest of the atlas kept) | - | {med(partial)} |")
         print()
         print("| IBL precompute | environment maps (ms) | DFG table (ms) | source |")
         print("|---|---|---|---|")
@@ -134,6 +152,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{'sum':10s} gpu {total_gpu:8.1f} ms   wall {total_wall:8.1f} ms")
         for label, values in frames.items():
             print(f"frame + read_ldr, shadow {label}: {med(values)} ms")
+        print(f"shadows, one caster moved: {med(partial)} ms")
         for label, (env_ms, dfg_ms, source) in precompute.items():
             print(f"IBL {label}: environment {env_ms:.1f} ms, DFG {dfg_ms:.1f} ms ({source})")
     renderer.release()
