@@ -75,9 +75,9 @@ scene, continuous, edit = Path(sys.argv[1]), sys.argv[2] == "continuous", sys.ar
 player = Player(PlayOptions(scene=scene, size=(48, 32), vsync=False, continuous=continuous))
 out = {}
 try:
-    start = time.monotonic()
-    while time.monotonic() - start < 1.5:
-        player.turn()
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and player.waits < 2 and len(player.frame_times) < 40:
+        player.turn()  # until it has waited twice (on demand) or drawn 40 frames (drawing every frame)
     out["frames"] = len(player.frame_times)
     out["waits"] = player.waits
     if edit:
@@ -121,17 +121,16 @@ def test_on_demand_the_player_waits_until_a_save_wakes_it(tmp_path: Path) -> Non
     scene = write_scene(tmp_path / "cube.usda")
     idle = drive(scene, "on-demand", "edit")
     assert idle["frames"] == SETTLE_FRAMES  # nothing changed after the first frames: it waited
-    assert idle["waits"] >= 1
+    assert idle["waits"] == 2
     assert idle["moved"] and idle["latency"] < 1.0  # the save woke it: drawn at once
     assert 1 <= idle["frames_for_the_edit"] <= SETTLE_FRAMES + 1  # then it settled and waited again
     busy = drive(scene, "continuous", "no-edit")
-    assert busy["waits"] == 0 and busy["frames"] > 2 * SETTLE_FRAMES
+    assert busy["waits"] == 0 and busy["frames"] == 40
 
 
 def test_a_script_that_animates_keeps_the_player_drawing(tmp_path: Path) -> None:
     from pxr import Sdf, Usd
 
-    from engine.player import SETTLE_FRAMES
 
     scene = write_scene(tmp_path / "cube.usda")
     stage = Usd.Stage.Open(str(scene))
@@ -139,4 +138,4 @@ def test_a_script_that_animates_keeps_the_player_drawing(tmp_path: Path) -> None
         ["Rotator"])
     stage.GetRootLayer().Save()
     spinning = drive(scene, "on-demand", "no-edit")
-    assert spinning["waits"] == 0 and spinning["frames"] > 2 * SETTLE_FRAMES
+    assert spinning["waits"] == 0 and spinning["frames"] == 40

@@ -22,10 +22,10 @@ def test_headless_player_draws_on_demand_and_a_save_wakes_it(tmp_path: Path) -> 
     assert "(0, 0.9, 0)" in text
     player = Player(PlayOptions(scene=scene, size=(48, 32)), window=HeadlessWindow((48, 32), Input()))
     try:
-        start = time.monotonic()
-        while time.monotonic() - start < 1.0:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and player.waits < 2:
             player.turn()
-        assert len(player.frame_times) == SETTLE_FRAMES and player.waits >= 1
+        assert len(player.frame_times) == SETTLE_FRAMES and player.waits == 2
         presented = player.renderer.read_hdr()
 
         world = player.app.world
@@ -62,7 +62,8 @@ def test_on_demand_the_player_lets_a_temporal_accumulation_converge(tmp_path: Pa
     options = PlayOptions(scene=scene, size=(32, 24), overrides=["ssr.mode=stochastic", "ssr.temporal_alpha=0.25"])
     player = Player(options, window=HeadlessWindow((32, 24), Input()))
     try:
-        for _ in range(8):  # draws, then waits (up to IDLE_TIMEOUT each)
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and player.waits < 2:
             player.turn()
         assert len(player.frame_times) == 4 + 1  # 1 / alpha frames to the running mean, and one more
     finally:
