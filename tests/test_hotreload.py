@@ -169,12 +169,24 @@ def test_an_unfinished_write_waits_for_the_quiet_interval(tmp_path: Path) -> Non
             f.write("1")
             f.flush()
             os.fsync(f.fileno())
-            time.sleep(0.1)
-            assert watcher.poll() == set() and watcher.pending()
-            time.sleep(0.3)
-            assert watcher.poll() == {scene.resolve()}  # quiet for the interval: handed out
-        time.sleep(0.05)
-        assert watcher.poll() == {scene.resolve()}  # the close ends a new save: leading edge
+            deadline = time.monotonic() + 3.0
+            while not watcher.pending() and time.monotonic() < deadline:
+                time.sleep(0.005)
+            seen = time.monotonic()
+            assert watcher.pending() and watcher.poll() == set()  # the event came; not handed out
+            got: set[Path] = set()
+            while not got and time.monotonic() < deadline:
+                got = watcher.poll()
+                time.sleep(0.005)
+            assert got == {scene.resolve()}  # quiet for the interval: handed out
+            assert time.monotonic() - seen >= 0.25
+        closed = time.monotonic()
+        got = set()
+        while not got and time.monotonic() < closed + 2.0:
+            got = watcher.poll()
+            time.sleep(0.005)
+        assert got == {scene.resolve()}  # the close ends a new save: its leading edge,
+        assert time.monotonic() - closed < 0.2  # not after a quiet interval (0.3 s)
 
 
 def test_leading_and_trailing_edges_of_a_burst(tmp_path: Path) -> None:
