@@ -66,10 +66,11 @@ def test_without_a_display_one_clear_message(tmp_path: Path) -> None:
 # Drives Player.turn() -- what Player.run repeats -- for a while, then has a thread save the scene
 # with the cube moved, and reports what the loop did (JSON on stdout).
 ON_DEMAND_DRIVER = r"""
-import json, sys, threading, time
+import json, sys, time
 from pathlib import Path
-from engine.components import Transform
+sys.path.insert(0, sys.argv[4])  # the tests folder
 from engine.player import Player, PlayOptions
+from player_helpers import save_and_wait
 
 scene, continuous, edit = Path(sys.argv[1]), sys.argv[2] == "continuous", sys.argv[3] == "edit"
 player = Player(PlayOptions(scene=scene, size=(48, 32), vsync=False, continuous=continuous))
@@ -81,24 +82,10 @@ try:
     out["frames"] = len(player.frame_times)
     out["waits"] = player.waits
     if edit:
-        world = player.app.world
-        cube = world.entity("/World/Cube")
-        text = scene.read_text()
-        assert "(0, 0.9, 0)" in text
-        written = []
-        def save():
-            written.append(time.monotonic())
-            scene.write_text(text.replace("(0, 0.9, 0)", "(0, 0.5, 0)"))
-        threading.Timer(0.3, save).start()
-        before = len(player.frame_times)
-        deadline = time.monotonic() + 5
-        while time.monotonic() < deadline and world.component(cube, Transform).translation.y != 0.5:
-            player.turn()
-        out["moved"] = world.component(cube, Transform).translation.y == 0.5
-        out["latency"] = time.monotonic() - written[0]
+        out["moved"], out["latency"], drawn = save_and_wait(player, scene, delay=0.3)
         while player.turn():  # draw until the player would wait again
-            pass
-        out["frames_for_the_edit"] = len(player.frame_times) - before
+            drawn += 1
+        out["frames_for_the_edit"] = drawn
 finally:
     player.close()
 print(json.dumps(out))
@@ -109,8 +96,9 @@ def drive(scene: Path, *args: str) -> dict[str, float]:
     import json
 
     assert XVFB_RUN is not None
-    result = subprocess.run([XVFB_RUN, "-a", "-s", "-screen 0 640x480x24", sys.executable, "-c", ON_DEMAND_DRIVER,
-                             str(scene), *args], capture_output=True, text=True, timeout=240)
+    command = [XVFB_RUN, "-a", "-s", "-screen 0 640x480x24", sys.executable, "-c", ON_DEMAND_DRIVER, str(scene),
+               *args, str(Path(__file__).parent)]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=240)
     assert result.returncode == 0, result.stderr
     return json.loads(result.stdout.strip().splitlines()[-1])  # type: ignore[no-any-return]
 

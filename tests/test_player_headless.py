@@ -3,15 +3,14 @@ process: drawing on demand, woken by a save, presenting what `speculum render` d
 
 from __future__ import annotations
 
-import threading
 import time
 from pathlib import Path
 
 import numpy as np
+from player_helpers import save_and_wait
 from test_cli import write_scene
 
 from engine.cli import main
-from engine.components import Transform
 from engine.input import Input
 from engine.player import SETTLE_FRAMES, HeadlessWindow, Player, PlayOptions
 
@@ -19,7 +18,6 @@ from engine.player import SETTLE_FRAMES, HeadlessWindow, Player, PlayOptions
 def test_headless_player_draws_on_demand_and_a_save_wakes_it(tmp_path: Path) -> None:
     scene = write_scene(tmp_path / "cube.usda")
     text = scene.read_text()
-    assert "(0, 0.9, 0)" in text
     player = Player(PlayOptions(scene=scene, size=(48, 32)), window=HeadlessWindow((48, 32), Input()))
     try:
         deadline = time.monotonic() + 60
@@ -28,23 +26,9 @@ def test_headless_player_draws_on_demand_and_a_save_wakes_it(tmp_path: Path) -> 
         assert len(player.frame_times) == SETTLE_FRAMES and player.waits == 2
         presented = player.renderer.read_hdr()
 
-        world = player.app.world
-        cube = world.entity("/World/Cube")
-        assert cube is not None
-        written: list[float] = []
-
-        def save() -> None:
-            written.append(time.monotonic())
-            scene.write_text(text.replace("(0, 0.9, 0)", "(0, 0.5, 0)"))
-
-        threading.Timer(0.2, save).start()
-        drawn = len(player.frame_times)
-        deadline = time.monotonic() + 5.0
-        while time.monotonic() < deadline and world.component(cube, Transform).translation.y != 0.5:
-            player.turn()
-        assert world.component(cube, Transform).translation.y == 0.5
-        assert time.monotonic() - written[0] < 1.0
-        assert len(player.frame_times) == drawn + 1  # woken once, drawn once
+        moved, latency, drawn = save_and_wait(player, scene, delay=0.2)
+        assert moved and latency < 1.0
+        assert drawn == 1  # woken once, drawn once
     finally:
         player.close()
     # What it presented before the save is what `speculum render` draws of the scene as it was (run
