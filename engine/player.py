@@ -196,6 +196,8 @@ class HeadlessWindow:
         self.input = input_state
         self.damaged = False
         self.framebuffer_size = size
+        #: What the player last set as the window title.
+        self.title = ""
         self._ctx = create_context()
         self._screen = self._ctx.simple_framebuffer(size, components=4)
         self._woken = threading.Event()
@@ -334,7 +336,7 @@ class Player:
             if timeout > 0:
                 if not self._waiting:  # the title shows the state waited in (a shader error, say)
                     self._waiting = True
-                    self.window.set_title(self._title())
+                    self.window.set_title(self._title() + " - waiting for a change")
                 self.waits += 1
                 self.window.wait(timeout)
             due = self.reload.watcher.due() if self.options.watch else None

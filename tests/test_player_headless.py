@@ -24,6 +24,7 @@ def test_headless_player_draws_on_demand_and_a_save_wakes_it(tmp_path: Path) -> 
         while time.monotonic() < deadline and player.waits < 2:
             player.turn()
         assert len(player.frame_times) == SETTLE_FRAMES and player.waits == 2
+        assert player.window.title.endswith("waiting for a change")  # type: ignore[union-attr]
         presented = player.renderer.read_hdr()
 
         moved, latency, drawn = save_and_wait(player, scene, delay=0.2)
