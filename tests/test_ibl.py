@@ -9,6 +9,7 @@ sphere (the GPU projects a cube map onto spherical harmonics). Frames and maps a
 from __future__ import annotations
 
 import math
+import shutil
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -22,6 +23,7 @@ from engine.components import Environment, Lighting, Material, MeshRenderer, Tex
 from engine.components.effects import IBL, Sky, Tonemap
 from engine.render.renderer import Renderer
 from engine.render.shaders import ShaderLibrary
+from engine.resources import shaders_dir
 from engine.world import World
 
 SIZE = (64, 64)
@@ -342,3 +344,54 @@ def test_environment_radiance_and_rotation_change_no_maps(renderer: Renderer, tm
     system.process(w, 0.0)
     assert renderer.ibl.maps is before
     np.testing.assert_allclose(renderer.read_hdr(), 2.0 * first, rtol=2e-3, atol=1e-4)
+
+
+def test_a_saved_ibl_shader_recomputes_the_maps(gl_ctx: moderngl.Context, tmp_path: Path) -> None:
+    """Hot reload of the precompute: saving prefilter.comp recomputes the maps in the running
+    renderer; a save that does not compile keeps the current maps and reports the error; the fix
+    brings the first maps back (from the disk cache)."""
+    root = tmp_path / "shaders"
+    shutil.copytree(shaders_dir(), root, ignore=shutil.ignore_patterns("__pycache__", "*.py"))
+    library = ShaderLibrary(gl_ctx, root)
+    r = Renderer(gl_ctx, SIZE, library)
+    try:
+        world = ball_scene(small_ibl(tmp_path / "cache"), Material(metallic=1.0, roughness=0.3))
+        world.textures["sky"] = TextureData(sky_radiance(latlong_directions(64, 32)).astype(np.float32), srgb=False)
+        world.spawn("/dome", Environment(texture="sky"))
+        system = render_world(r, world)
+        first = r.ibl.read_environment()
+        prefilter = root / "ibl" / "prefilter.comp"
+        original = prefilter.read_text()
+        marker = "imageStore(u_out, id, vec4(min(color, vec3(HALF_MAX)), 1.0));"
+        assert marker in original
+
+        prefilter.write_text(original.replace(marker, "color *= 0.5;\n    " + marker))
+        library.invalidate([prefilter])
+        system.process(world, 0.0)
+        assert r.ibl.last_environment is not None and r.ibl.last_environment.source == "gpu"
+        halved = r.ibl.read_environment()
+        for level, half in zip(first, halved, strict=True):
+            np.testing.assert_allclose(half[..., :3], 0.5 * level[..., :3], rtol=2e-3, atol=1e-6)  # half floats
+        system.process(world, 0.0)
+        assert r.ibl.last_environment.source == "gpu" and r.ibl.maps is not None  # not computed again
+
+        lines = original.splitlines()
+        lines.insert(20, "not glsl;")
+        prefilter.write_text("\n".join(lines) + "\n")
+        library.invalidate([prefilter])
+        system.process(world, 0.0)  # no exception: the current maps stay
+        for kept, half in zip(r.ibl.read_environment(), halved, strict=True):
+            np.testing.assert_array_equal(kept, half)
+        errors = library.errors()
+        assert len(errors) == 1 and "prefilter.comp:21" in errors[0], errors
+
+        prefilter.write_text(original)
+        library.invalidate([prefilter])
+        system.process(world, 0.0)
+        assert r.ibl.last_environment.source == "cache"
+        for back, level in zip(r.ibl.read_environment(), first, strict=True):
+            np.testing.assert_array_equal(back, level)
+        assert library.errors() == []
+    finally:
+        r.release()
+        library.release()

@@ -83,10 +83,13 @@ def test_edit_broken_edit_and_fix(tmp_path: Path, gl_ctx: moderngl.Context) -> N
         app.step(1 / 60)
         assert np.allclose(renderer.read_hdr(), 7.0)  # the last good program still runs
 
-        # The fix: recovered, errors gone; and the original lighting comes back.
+        # The fix: recovered, errors gone; and the original lighting comes back. (The IBL's DFG
+        # program includes brdf.glsl too: its error goes once the fixed brdf.glsl is handed out,
+        # which can be a frame after lighting.comp, a later save of the same burst.)
         brdf.write_text(good_brdf)
         lighting.write_text(original)
-        frames_until(app, renderer, lambda hdr: np.allclose(hdr, baseline, atol=1e-3), timeout=2.0)
+        frames_until(app, renderer, lambda hdr: np.allclose(hdr, baseline, atol=1e-3) and not library.errors(),
+                     timeout=2.0)
         assert library.errors() == []
     finally:
         reload.stop()

@@ -300,6 +300,47 @@ def test_invalidate_recompiles_and_keeps_the_old_program_on_a_bad_edit(
     shaders.release()
 
 
+def test_digest_follows_saves_of_the_files_a_program_includes(gl_ctx: moderngl.Context, tmp_path: Path) -> None:
+    """digest() changes when an included file is saved with other text and invalidated (a pass that
+    keeps a result compares it), not before the invalidation, not for an unrelated file; a source
+    that cannot be expanded still has a digest."""
+    write(tmp_path, {"a.comp": '#include "lib.glsl"\nvoid main() {}\n', "lib.glsl": "float f;\n", "other.glsl": ""})
+    shaders = ShaderLibrary(gl_ctx, tmp_path)
+    programs = [("a.comp", {"N": 1})]
+    first = shaders.digest(programs)
+    assert shaders.digest(programs) == first
+    assert shaders.digest([("a.comp", {"N": 2})]) != first  # the defines are part of the source
+    (tmp_path / "lib.glsl").write_text("float g;\n")
+    assert shaders.digest(programs) == first  # the expansion is kept until invalidated
+    shaders.invalidate([tmp_path / "other.glsl"])
+    assert shaders.digest(programs) == first
+    shaders.invalidate([tmp_path / "lib.glsl"])
+    second = shaders.digest(programs)
+    assert second != first
+    assert "float g;" in shaders.source("a.comp", {"N": 1}).text
+    (tmp_path / "a.comp").write_text('#include "missing.glsl"\nvoid main() {}\n')
+    shaders.invalidate([tmp_path / "a.comp"])
+    assert shaders.digest(programs) not in (first, second)
+    shaders.release()
+
+
+def test_a_program_that_never_compiled_is_listed_until_its_file_is_saved_again(
+    gl_ctx: moderngl.Context, tmp_path: Path
+) -> None:
+    write(tmp_path, {"bad.comp": "layout(local_size_x = 1) in;\nvoid main() { nope; }\n"})
+    shaders = ShaderLibrary(gl_ctx, tmp_path)
+    with pytest.raises(ShaderError):
+        shaders.compute("bad.comp")
+    errors = shaders.errors()
+    assert len(errors) == 1 and f"{(tmp_path / 'bad.comp').resolve()}:2:" in errors[0], errors
+    (tmp_path / "bad.comp").write_text("layout(local_size_x = 1) in;\nvoid main() {}\n")
+    shaders.invalidate([tmp_path / "bad.comp"])
+    assert shaders.errors() == []  # saved again: unknown until the next build, which compiles
+    shaders.compute("bad.comp")
+    assert shaders.errors() == []
+    shaders.release()
+
+
 # -- the shipped shaders -----------------------------------------------------------------------
 
 

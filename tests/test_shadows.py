@@ -8,7 +8,9 @@ the analytic shadow's edge are left out (PCF blurs them by design); every other 
 from __future__ import annotations
 
 import math
+import shutil
 from collections.abc import Iterator
+from pathlib import Path
 
 import moderngl
 import numpy as np
@@ -21,6 +23,7 @@ from engine.components.effects import Shadows
 from engine.render import shadows
 from engine.render.renderer import Renderer
 from engine.render.shaders import ShaderLibrary
+from engine.resources import shaders_dir
 from engine.systems.render import RenderSystem
 from engine.world import World
 
@@ -242,3 +245,34 @@ def test_moving_one_caster_redraws_only_its_part_of_the_atlas(renderer: Renderer
     renderer.shadows.cache = False
     render_world(renderer, w)
     np.testing.assert_array_equal(without, read_atlas(renderer))
+
+
+def test_a_saved_shadow_shader_redraws_the_kept_atlas(gl_ctx: moderngl.Context, tmp_path: Path) -> None:
+    """The atlas kept while nothing moves is drawn again when a shadow shader is saved (hot reload):
+    a vertex shader that pushes every caster to the far plane leaves the floor unshadowed."""
+    root = tmp_path / "shaders"
+    shutil.copytree(shaders_dir(), root, ignore=shutil.ignore_patterns("__pycache__", "*.py"))
+    library = ShaderLibrary(gl_ctx, root)
+    r = Renderer(gl_ctx, SIZE, library)
+    try:
+        w = box_scene()
+        system = render_world(r, w)
+        shadowed = r.read_hdr()[..., 0].copy()
+        assert (shadowed < 0.5).mean() > 0.02  # the box's shadow
+        system.process(w, 0.0)
+        assert r.shadows.reused
+        vertex = root / "shadows" / "shadow.vert"
+        marker = "gl_Position = u_light_projection * world;"
+        vertex.write_text(vertex.read_text().replace(marker, marker + "\n    gl_Position.z = gl_Position.w;"))
+        assert library.invalidate([vertex]) == 1
+        system.process(w, 0.0)
+        assert r.shadows.maps is not None
+        assert not r.shadows.reused and r.shadows.updated == [(0, 0, *r.shadows.maps.atlas.size)]
+        np.testing.assert_array_equal(read_atlas(r), 1.0)
+        lit = r.read_hdr()[..., 0]
+        assert (lit < 0.5).mean() < 0.005, "no shadow is left"
+        system.process(w, 0.0)
+        assert r.shadows.reused  # and kept again from then on
+    finally:
+        r.release()
+        library.release()

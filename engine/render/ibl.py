@@ -25,6 +25,10 @@ Disk cache: the maps of an image environment, and the DFG table, are written to
 bytes), the settings that shape the result, and the expanded source of the shaders that compute it
 (so editing a shader invalidates its entries). A later start with the same environment and
 settings loads the maps instead of computing them. Writes are atomic (a temporary file renamed).
+
+Hot reload: the same digest of the sources (ShaderLibrary.digest) is part of what the pass compares
+from frame to frame, so a saved IBL shader recomputes the maps in the running player. A save that
+does not compile keeps the current maps (the error is logged and listed by ShaderLibrary.errors).
 """
 
 from __future__ import annotations
@@ -45,7 +49,7 @@ from engine.components.effects import IBL
 from engine.components.render import TextureData
 from engine.render.checks import in_range
 from engine.render.frame import EnvironmentData, FrameData
-from engine.render.shaders import DefineValue, ShaderLibrary
+from engine.render.shaders import DefineValue, ShaderError, ShaderLibrary
 from engine.render.uniforms import set_uniform
 
 log = logging.getLogger(__name__)
@@ -189,13 +193,14 @@ class IBLPass:
     # -- DFG ------------------------------------------------------------------------------------
 
     def _ensure_dfg(self, settings: IBL) -> None:
-        identity = (settings.dfg_size, settings.dfg_samples)
+        defines: dict[str, DefineValue] = {"LOCAL_SIZE": LOCAL_SIZE, "SAMPLES": settings.dfg_samples}
+        sources = self.shaders.digest([(DFG, defines)])
+        identity = (settings.dfg_size, settings.dfg_samples, sources)
         if identity == self._dfg_identity and self.dfg is not None:
             return
         t0 = time.perf_counter()
         size = settings.dfg_size
-        defines: dict[str, DefineValue] = {"LOCAL_SIZE": LOCAL_SIZE, "SAMPLES": settings.dfg_samples}
-        key = self._key("dfg", self._source_hash([(DFG, defines)]), size)
+        key = self._key("dfg", sources, size)
         texture = self.ctx.texture((size, size), 2, dtype="f4")
         texture.filter = (moderngl.LINEAR, moderngl.LINEAR)
         texture.repeat_x = False
@@ -205,7 +210,15 @@ class IBLPass:
             texture.write(np.ascontiguousarray(cached["dfg"], dtype=np.float32).tobytes())
             source = "cache"
         else:
-            shader = self.shaders.compute(DFG, defines)
+            try:
+                shader = self.shaders.compute(DFG, defines)
+            except ShaderError as exc:
+                texture.release()
+                if self.dfg is None:
+                    raise
+                self._dfg_identity = identity  # not again until the next save
+                log.error("DFG table: %s; keeping the current table", exc)
+                return
             texture.bind_to_image(0, read=False, write=True)
             shader.run(math.ceil(size / LOCAL_SIZE), math.ceil(size / LOCAL_SIZE))
             self.ctx.memory_barrier()
@@ -238,6 +251,7 @@ class IBLPass:
                 settings.specular_size,
                 settings.specular_levels,
                 settings.specular_samples,
+                self.shaders.digest(self._programs(settings).values()),
             )
         if identity == self._env_identity and self.maps is not None:
             return
@@ -245,7 +259,14 @@ class IBLPass:
         if texture is None:
             maps, source, key = self._uniform(), "uniform", ""
         else:
-            maps, source, key = self._image(texture, settings)
+            try:
+                maps, source, key = self._image(texture, settings)
+            except ShaderError as exc:
+                if self.maps is None:
+                    raise
+                self._env_identity = identity  # not again until the next save
+                log.error("environment maps: %s; keeping the current maps", exc)
+                return
         if self.maps is not None:
             self.maps.release()
         self.maps, self._env_identity = maps, identity
@@ -264,7 +285,7 @@ class IBLPass:
     def _image(self, texture: TextureData, settings: IBL) -> tuple[EnvironmentMaps, str, str]:
         size, levels = settings.specular_size, settings.specular_levels
         programs = self._programs(settings)
-        key = self._key("env", self._source_hash(list(programs.values())), self._pixel_hash(texture), size, levels)
+        key = self._key("env", self.shaders.digest(programs.values()), self._pixel_hash(texture), size, levels)
         cached = self._load(settings, key)
         if cached is not None:
             try:
@@ -292,6 +313,7 @@ class IBLPass:
         size, levels = settings.specular_size, settings.specular_levels
         latlong = _upload_latlong(ctx, texture, max_width=LATLONG_WIDTH_PER_FACE * size)
         env = ctx.texture_cube((size, size), 4, dtype="f2")
+        out: moderngl.TextureCube | None = None
         try:
             # 1. lat-long -> cube level 0, then its mip chain (weighted by solid angle: downsample.comp).
             shader = self.shaders.compute(*programs["equirect"])
@@ -349,6 +371,10 @@ class IBLPass:
                 partials.release()
             total = sums.astype(np.float64).sum(axis=0)
             radiance_sh = total[:9] * (4.0 * math.pi / total[9, 0])
+        except BaseException:
+            if out is not None:  # a program that did not compile, say
+                out.release()
+            raise
         finally:
             env.release()
             latlong.release()
@@ -399,12 +425,6 @@ class IBLPass:
             offset += 6 * edge * edge
 
     # -- keys and the disk cache ----------------------------------------------------------------
-
-    def _source_hash(self, programs: list[tuple[str, dict[str, DefineValue]]]) -> str:
-        h = hashlib.blake2b(digest_size=16)
-        for name, defines in programs:
-            h.update(self.shaders.source(name, defines).text.encode())
-        return h.hexdigest()
 
     def _pixel_hash(self, texture: TextureData) -> str:
         memo = (id(texture), texture.version)

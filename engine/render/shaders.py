@@ -30,12 +30,16 @@ Cache and reload
     Programs are cached by (stage files, defines). :meth:`ShaderLibrary.invalidate` marks the programs
     that use changed files stale; the next request recompiles them, and when that fails (a typo during
     hot reload) the error is logged and the previous program keeps being served. A program that has
-    never compiled raises instead. Passes ask the library for their program every frame (a dict look-up),
-    so a reload reaches them without any callback.
+    never compiled raises instead (and :meth:`ShaderLibrary.errors` lists it until it compiles). Passes
+    ask the library for their program every frame (a dict look-up), so a reload reaches them without
+    any callback. Expanded sources are kept too, until a file they include is invalidated; a pass
+    that keeps a result computed by programs (the shadow atlas, the IBL maps) compares their
+    :meth:`ShaderLibrary.digest` from frame to frame to know when a save asks for it again.
 """
 
 from __future__ import annotations
 
+import hashlib
 import logging
 import re
 from collections.abc import Iterable, Mapping
@@ -252,6 +256,10 @@ class ShaderLibrary:
         self.ctx = ctx
         self.root = Path(root).resolve() if root is not None else default_root().resolve()
         self._cache: dict[ProgramKey, _Entry] = {}
+        self._sources: dict[tuple[str, tuple[tuple[str, str], ...]], ShaderSource] = {}
+        #: Programs whose first build failed (no previous program to serve): key -> the error and the
+        #: files it came from, until the program compiles or one of those files is invalidated.
+        self._failed: dict[ProgramKey, tuple[str, frozenset[Path]]] = {}
 
     # -- sources ------------------------------------------------------------------------------
 
@@ -283,9 +291,28 @@ class ShaderLibrary:
         return self._source(name, _define_key(defines))
 
     def _source(self, name: str, defines: tuple[tuple[str, str], ...]) -> ShaderSource:
-        expander = _Expander(self, name)
-        text = expander.expand_top(self.resolve(name), defines)
-        return ShaderSource(name, text, tuple(expander.files))
+        found = self._sources.get((name, defines))
+        if found is None:
+            expander = _Expander(self, name)
+            text = expander.expand_top(self.resolve(name), defines)
+            found = self._sources[(name, defines)] = ShaderSource(name, text, tuple(expander.files))
+        return found
+
+    def digest(self, programs: Iterable[tuple[str, Defines | None]]) -> str:
+        """A hash of the expanded sources of `programs`, (stage file, defines) pairs: it changes when
+        a file they include is saved with other text and invalidated. A pass that keeps what its
+        programs computed compares it with the digest it computed with. A source that cannot be
+        expanded (an include not found) hashes its error, so a broken save changes the digest too;
+        the work is then redone with the program the library serves, the previous one."""
+        h = hashlib.blake2b(digest_size=16)
+        for name, defines in programs:
+            try:
+                text = self.source(name, defines).text
+            except ShaderError as exc:
+                text = f"error: {exc}"
+            h.update(text.encode())
+            h.update(b"\0")
+        return h.hexdigest()
 
     # -- programs -----------------------------------------------------------------------------
 
@@ -309,6 +336,7 @@ class ShaderLibrary:
             fresh = self._build(key)
         except ShaderError as exc:
             if entry is None:
+                self._failed[key] = (str(exc), self._files_of(key, exc))
                 raise
             log.error("shader reload failed, keeping the previous program: %s", exc)
             entry.stale = False
@@ -317,7 +345,16 @@ class ShaderLibrary:
         if entry is not None:
             entry.program.release()
         self._cache[key] = fresh
+        self._failed.pop(key, None)
         return fresh.program
+
+    def _files_of(self, key: ProgramKey, error: ShaderError) -> frozenset[Path]:
+        """The files a program that failed to build was read from, as far as they were expanded."""
+        _, names, defines = key
+        files = {f for name in names if (s := self._sources.get((name, defines))) is not None for f in s.files}
+        if error.file is not None:
+            files.add(Path(error.file).resolve())
+        return frozenset(files)
 
     def _build(self, key: ProgramKey) -> _Entry:
         if self.ctx is None:
@@ -361,6 +398,8 @@ class ShaderLibrary:
     def invalidate(self, changed: Iterable[Path | str]) -> int:
         """Mark programs built from any of the `changed` files stale; returns how many were marked."""
         paths = {Path(p).resolve() for p in changed}
+        self._sources = {k: s for k, s in self._sources.items() if paths.isdisjoint(s.files)}
+        self._failed = {k: failed for k, failed in self._failed.items() if paths.isdisjoint(failed[1])}
         marked = 0
         for entry in self._cache.values():
             if entry.files & paths:
@@ -370,8 +409,10 @@ class ShaderLibrary:
 
     def errors(self) -> list[str]:
         """The compile errors of programs whose last rebuild failed (each keeps its previous
-        program running); empty once every edited program compiled again."""
-        return [entry.errors[-1] for entry in self._cache.values() if entry.errors]
+        program running) and of programs that never compiled; an error is gone once its program
+        compiled, or once one of its files was saved again (invalidated) until the next build tells."""
+        kept = [entry.errors[-1] for entry in self._cache.values() if entry.errors and not entry.stale]
+        return kept + [message for message, _ in self._failed.values()]
 
     def files(self) -> frozenset[Path]:
         """Every file some cached program was built from (what a hot-reload watcher should watch)."""
@@ -382,3 +423,5 @@ class ShaderLibrary:
         for entry in self._cache.values():
             entry.program.release()
         self._cache.clear()
+        self._sources.clear()
+        self._failed.clear()

@@ -17,9 +17,10 @@ for Large-scale Virtual Environments": ``lambda * log + (1 - lambda) * uniform``
   atlas (one tile for one cascade).
 
 When nothing that shapes the atlas changed since the last frame (the settings, the light, the
-cascades' matrices -- which stay put while the camera does, thanks to the snapping -- and every
-draw's mesh, version, matrices and instances), the atlas is kept as it is and nothing is drawn
-(:attr:`ShadowPass.reused`; set :attr:`ShadowPass.cache` False to redraw every frame). When only
+cascades' matrices -- which stay put while the camera does, thanks to the snapping --, the
+shadow shaders' sources, and every draw's mesh, version, matrices and instances), the atlas is kept
+as it is and nothing is drawn (:attr:`ShadowPass.reused`; set :attr:`ShadowPass.cache` False to
+redraw every frame). When only
 some draws changed (moved, added, removed, edited) and the cascades did not, only the part of each
 tile that their old and new boxes cover is redrawn: that rectangle (a texel wider on each side) is
 cleared, and every caster that reaches it is drawn again with the scissor on it. The depth test
@@ -285,7 +286,7 @@ class ShadowPass:
         self.maps = maps
         if bounds is not None:
             maps.cascades, maps.fade = self.fit(frame, frame.lights[index], settings, bounds)
-        frame_key = self._frame_key_of(maps)
+        frame_key = self._frame_key_of(maps) + self.shaders.digest(self._sources()).encode()
         signatures = [self._draw_signature(draw) for draw in frame.draws]
         drawn = self._drawn
         self._drawn = {}
@@ -313,6 +314,11 @@ class ShadowPass:
         parts: list[bytes] = [repr((maps.settings, maps.atlas.glo)).encode()]
         parts += [np.ascontiguousarray(c.to_tile).tobytes() for c in maps.cascades]
         return b"|".join(parts)
+
+    @staticmethod
+    def _sources() -> list[tuple[str, dict[str, DefineValue]]]:
+        """The stage files of the programs the atlas is drawn with: a save of one redraws it."""
+        return [(name, {"INSTANCED": instanced}) for instanced in (False, True) for name in (VERTEX, FRAGMENT)]
 
     @staticmethod
     def _draw_signature(draw: Draw) -> bytes:
