@@ -13,6 +13,7 @@ teapotScene_layout (about 6,000 prims); 20 edits each, medians. Copies of the fi
 temporary folder.
 
     xvfb-run -a -s "-screen 0 1280x720x24" python tools/bench_reload.py [--edits 20] [--size 320x180] [--markdown]
+                                                  [--usd-wg DIR]   # where intent-vfx/ is
     python tools/bench_reload.py --headless ...   # no display: the same loop, presented offscreen
                                                   # (engine.player.HeadlessWindow); on a GPU machine
                                                   # this is how its driver is measured
@@ -222,6 +223,9 @@ def main() -> None:
     parser.add_argument("--headless", action="store_true",
                         help="no window: the player presents to an offscreen framebuffer of a headless EGL "
                              "context (a GPU machine's driver), its swap a glFinish")
+    parser.add_argument("--usd-wg", type=Path, default=USD_WG,
+                        help="the usd-wg assets folder holding intent-vfx/ (default: ../shared/usd-wg); "
+                             "teapotScene_layout's case is skipped where it is missing")
     args = parser.parse_args()
     w, h = (int(v) for v in args.size.split("x"))
     size = (w, h)
@@ -250,9 +254,9 @@ def main() -> None:
             except NoDisplayError as error:
                 raise SystemExit(f"{error}\nThis benchmark drives the player: run it under xvfb-run.") from None
             rows += demo_rows
-        if USD_WG.is_dir():
+        if (args.usd_wg / "intent-vfx").is_dir():
             vfx = work / "intent-vfx"
-            shutil.copytree(USD_WG / "intent-vfx", vfx)
+            shutil.copytree(args.usd_wg / "intent-vfx", vfx)
             layout = vfx / "scenes" / "teapotScene_layout.usd"
 
             def teapot_cases(loop: Loop) -> list[tuple[str, list[float], Handled]]:
