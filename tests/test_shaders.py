@@ -341,6 +341,26 @@ def test_a_program_that_never_compiled_is_listed_until_its_file_is_saved_again(
     shaders.release()
 
 
+def test_creating_a_missing_include_rebuilds_the_program_that_looked_for_it(
+    gl_ctx: moderngl.Context, tmp_path: Path
+) -> None:
+    """A save that includes a file not written yet keeps the previous program; writing that file
+    (the editor's next save) rebuilds it, without saving the including file again."""
+    main = "layout(local_size_x = 1) in;\nvoid main() {}\n"
+    write(tmp_path, {"a.comp": main})
+    shaders = ShaderLibrary(gl_ctx, tmp_path)
+    first = shaders.compute("a.comp")
+    (tmp_path / "a.comp").write_text('#include "parts/new.glsl"\n' + main)
+    shaders.invalidate([tmp_path / "a.comp"])
+    assert shaders.compute("a.comp") is first
+    assert "'parts/new.glsl' not found" in shaders.errors()[0]
+    write(tmp_path, {"parts/new.glsl": "float f;\n"})
+    assert shaders.invalidate([tmp_path / "parts" / "new.glsl"]) == 1
+    second = shaders.compute("a.comp")
+    assert second is not first and shaders.errors() == []
+    shaders.release()
+
+
 # -- the shipped shaders -----------------------------------------------------------------------
 
 

@@ -30,7 +30,9 @@ Cache and reload
     Programs are cached by (stage files, defines). :meth:`ShaderLibrary.invalidate` marks the programs
     that use changed files stale; the next request recompiles them, and when that fails (a typo during
     hot reload) the error is logged and the previous program keeps being served. A program that has
-    never compiled raises instead (and :meth:`ShaderLibrary.errors` lists it until it compiles). Passes
+    never compiled raises instead (and :meth:`ShaderLibrary.errors` lists it until it compiles). A
+    failed build is tried again when any file it read or looked for is saved or created (writing
+    the include that was missing is enough). Passes
     ask the library for their program every frame (a dict look-up), so a reload reaches them without
     any callback. Expanded sources are kept too, until a file they include is invalidated; a pass
     that keeps a result computed by programs (the shadow atlas, the IBL maps) compares their
@@ -83,12 +85,16 @@ class ShaderError(Exception):
     """A shader failed to load or compile. The message names the real file and line.
 
     file: the file of the first error, when known. line: its 1-based line number, when known.
+    files: the files read before the error, and those looked for and not found: a save (or the
+    creation) of any of them may change the outcome, so the library tries again then.
     """
 
-    def __init__(self, message: str, file: Path | None = None, line: int | None = None) -> None:
+    def __init__(self, message: str, file: Path | None = None, line: int | None = None,
+                 files: frozenset[Path] = frozenset()) -> None:
         super().__init__(message)
         self.file = file
         self.line = line
+        self.files = files
 
 
 @dataclass(frozen=True, slots=True)
@@ -241,6 +247,8 @@ class _Entry:
     files: frozenset[Path]
     stale: bool = False
     errors: list[str] = field(default_factory=list)
+    #: After a failed rebuild: the files that attempt read or looked for (a save of one retries).
+    retry: frozenset[Path] = frozenset()
 
 
 ProgramKey = tuple[str, tuple[str, ...], tuple[tuple[str, str], ...]]
@@ -284,7 +292,9 @@ class ShaderLibrary:
                 return candidate.resolve()
         where = f"{at[0]}:{at[1]}: " if at else ""
         tried = ", ".join(str(c) for c in candidates)
-        raise ShaderError(f"{where}shader file {name!r} not found (tried {tried})", *(at or (None, None)))
+        file, line = at if at is not None else (None, None)
+        raise ShaderError(f"{where}shader file {name!r} not found (tried {tried})", file, line,
+                          files=frozenset(c.resolve() for c in candidates))
 
     def source(self, name: str, defines: Defines | None = None) -> ShaderSource:
         """The expanded source of top-level file `name` (relative to the root) with `defines`."""
@@ -294,7 +304,11 @@ class ShaderLibrary:
         found = self._sources.get((name, defines))
         if found is None:
             expander = _Expander(self, name)
-            text = expander.expand_top(self.resolve(name), defines)
+            try:
+                text = expander.expand_top(self.resolve(name), defines)
+            except ShaderError as exc:
+                exc.files |= frozenset(expander.files)
+                raise
             found = self._sources[(name, defines)] = ShaderSource(name, text, tuple(expander.files))
         return found
 
@@ -338,6 +352,7 @@ class ShaderLibrary:
             if entry is None:
                 self._failed[key] = (str(exc), self._files_of(key, exc))
                 raise
+            entry.retry = self._files_of(key, exc)
             log.error("shader reload failed, keeping the previous program: %s", exc)
             entry.stale = False
             entry.errors.append(str(exc))
@@ -349,9 +364,10 @@ class ShaderLibrary:
         return fresh.program
 
     def _files_of(self, key: ProgramKey, error: ShaderError) -> frozenset[Path]:
-        """The files a program that failed to build was read from, as far as they were expanded."""
+        """The files a program that failed to build was read from or looked for."""
         _, names, defines = key
         files = {f for name in names if (s := self._sources.get((name, defines))) is not None for f in s.files}
+        files |= error.files
         if error.file is not None:
             files.add(Path(error.file).resolve())
         return frozenset(files)
@@ -402,7 +418,7 @@ class ShaderLibrary:
         self._failed = {k: failed for k, failed in self._failed.items() if paths.isdisjoint(failed[1])}
         marked = 0
         for entry in self._cache.values():
-            if entry.files & paths:
+            if (entry.files | entry.retry) & paths:
                 entry.stale = True
                 marked += 1
         return marked
