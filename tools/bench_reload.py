@@ -134,17 +134,34 @@ class Loop:
         next frame time) to the end of the swap of the frame that handled it."""
         before = self.handled
         self.writer.write(path, text, delay=self.random.uniform(0.0, self.frame_time()))
+        start: float | None = None
         deadline = time.monotonic() + timeout
         while time.monotonic() < deadline:
             self.frame()
             if self.handled > before:
                 end = time.monotonic()
-                start = self.writer.started()
+                if start is None:
+                    start = self.writer.started()
+                if self.handled_at < start:  # a change written before this one (restore() prevents it)
+                    before = self.handled
+                    continue
                 self.to_handler.append(self.handled_at - start)
                 self.late.append(sum(1 for t in self.frame_starts[:-1] if t > start))
                 self.showing.append(self.player.frame_times[-1])  # the frame alone, without a wait before it
                 return end - start
         raise RuntimeError("the edit was never picked up")
+
+    def restore(self, path: Path, text: str, timeout: float = 5.0) -> None:
+        """Write `text` to `path` (not timed) and draw until its change was handled and the player
+        settled, so that it is not taken for the next edit's."""
+        before = self.handled
+        path.write_text(text)
+        deadline = time.monotonic() + timeout
+        while self.handled == before:
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"the restore of {path} was never picked up")
+            self.frame()
+        self.settle()
 
     def take_handled(self) -> tuple[list[float], list[int], list[float]]:
         """Since the last call: the write -> handed out delays, the frames each change was late by,
@@ -175,8 +192,7 @@ def shader_case(loop: Loop, shaders: Path, edits: int) -> list[float]:
         edited = original.replace(marker, f"color *= {scale!r}; // edit {i} {time.time_ns()}\n    {marker}", 1)
         out.append(loop.latency(lighting, edited))
         loop.settle()
-    lighting.write_text(original)
-    loop.settle()
+    loop.restore(lighting, original)
     return out
 
 
@@ -189,8 +205,7 @@ def attribute_case(loop: Loop, layer: Path, pattern: str, make: Callable[[int], 
     for i in range(edits):
         out.append(loop.latency(layer, original[: match.start()] + make(i) + original[match.end():]))
         loop.settle()
-    layer.write_text(original)
-    loop.settle()
+    loop.restore(layer, original)
     return out
 
 
