@@ -286,8 +286,11 @@ def test_invalidate_recompiles_and_keeps_the_old_program_on_a_bad_edit(
 
     (tmp_path / "probe.comp").write_text(DEFINE_PROBE.replace("float(COUNT)", "float(COUNT) + 10.0"))
     assert shaders.invalidate([tmp_path / "probe.comp"]) == 1
-    second = shaders.compute("probe.comp", defines)
+    built = shaders.build_seconds
+    with caplog.at_level(logging.INFO, logger="engine.render.shaders"):
+        second = shaders.compute("probe.comp", defines)
     assert second is not first
+    assert shaders.build_seconds > built and "rebuilt probe.comp in" in caplog.text
     assert run_probe(second, gl_ctx)[0] == 11.0
 
     (tmp_path / "probe.comp").write_text(DEFINE_PROBE.replace("float(COUNT)", "float(COUNT) +* ;"))

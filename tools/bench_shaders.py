@@ -6,11 +6,12 @@ The renderer draws the demo scene (every default effect) over a copy of the shad
 an empty IBL disk cache (so the IBL programs are built too). Each shader file is saved with a new
 comment at its end (Mesa keeps compiled shaders on disk keyed by their source, so a text never
 compiled before is what a real edit is), the library marks the programs that include it stale, and
-one frame is drawn and finished. "compile + link" is the time in ShaderLibrary's build of those
-programs; "first use" is the rest of the frame's extra time over a frame with nothing changed
-(median of 5): the driver's code generation, and the work a kept result needs again (a shadow
-shader redraws the atlas, an IBL shader recomputes the maps). Last, lighting.comp is saved back to a
-text compiled earlier in the run, as an undo in the editor would: Mesa's caches serve it.
+one frame is drawn and finished. "compile + link" is the time ShaderLibrary spent building those
+programs (ShaderLibrary.build_seconds); "first use" is the rest of the frame's extra time over a
+frame with nothing changed (median of 5): the driver's code generation, and the work a kept result
+needs again (a shadow shader redraws the atlas, an IBL shader recomputes the maps). Last,
+lighting.comp is saved back to a text compiled earlier in the run, as an undo in the editor would:
+Mesa's caches serve it.
 
     python tools/bench_shaders.py [--size 320x180] [--edits 3] [--markdown]
 """
@@ -28,7 +29,6 @@ import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
 
 from engine import resources
 
@@ -56,17 +56,6 @@ def main(argv: list[str] | None = None) -> int:
     os.environ[CACHE_ENV] = str(root.parent / "ibl-cache")
     ctx = create_context()
     library = ShaderLibrary(ctx, root)
-    builds: list[float] = []
-    build = library._build  # timed, not changed: the bench's view of the library's one compile step
-
-    def timed_build(key: Any) -> Any:
-        t0 = time.perf_counter()
-        try:
-            return build(key)
-        finally:
-            builds.append((time.perf_counter() - t0) * 1e3)
-
-    library._build = timed_build  # type: ignore[method-assign]
 
     world = World("bench")
     load_scene(resources.demo_scene(), world)
@@ -109,10 +98,11 @@ def main(argv: list[str] | None = None) -> int:
                 base = steady()
                 path.write_text(f"{original}\n// edit {uuid.uuid4().hex}\n")
                 marked.append(library.invalidate([path]))
-                builds.clear()
+                built = library.build_seconds
                 extra = draw() - base
-                compile_ms.append(sum(builds))
-                first_use_ms.append(extra - sum(builds))
+                built = 1e3 * (library.build_seconds - built)
+                compile_ms.append(built)
+                first_use_ms.append(extra - built)
         rows.append((path.relative_to(root).as_posix(), max(marked), statistics.median(compile_ms),
                      statistics.median(first_use_ms)))
 

@@ -44,6 +44,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import re
+import time
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -265,6 +266,9 @@ class ShaderLibrary:
         self.root = Path(root).resolve() if root is not None else default_root().resolve()
         self._cache: dict[ProgramKey, _Entry] = {}
         self._sources: dict[tuple[str, tuple[tuple[str, str], ...]], ShaderSource] = {}
+        #: Seconds spent building programs (expanding, compiling and linking; the driver may still
+        #: generate code at the first draw or dispatch), all builds together.
+        self.build_seconds = 0.0
         #: Programs whose first build failed (no previous program to serve): key -> the error and the
         #: files it came from, until the program compiles or one of those files is invalidated.
         self._failed: dict[ProgramKey, tuple[str, frozenset[Path]]] = {}
@@ -346,6 +350,7 @@ class ShaderLibrary:
         entry = self._cache.get(key)
         if entry is not None and not entry.stale:
             return entry.program
+        t0 = time.perf_counter()
         try:
             fresh = self._build(key)
         except ShaderError as exc:
@@ -357,8 +362,11 @@ class ShaderLibrary:
             entry.stale = False
             entry.errors.append(str(exc))
             return entry.program
+        finally:
+            self.build_seconds += time.perf_counter() - t0
         if entry is not None:
             entry.program.release()
+            log.info("rebuilt %s in %.1f ms", " + ".join(key[1]), 1e3 * (time.perf_counter() - t0))
         self._cache[key] = fresh
         self._failed.pop(key, None)
         return fresh.program
