@@ -32,11 +32,11 @@ Cache and reload
     hot reload) the error is logged and the previous program keeps being served. A program that has
     never compiled raises instead (and :meth:`ShaderLibrary.errors` lists it until it compiles). A
     failed build is tried again when any file it read or looked for is saved or created (writing
-    the include that was missing is enough). Passes
-    ask the library for their program every frame (a dict look-up), so a reload reaches them without
-    any callback. Expanded sources are kept too, until a file they include is invalidated; a pass
-    that keeps a result computed by programs (the shadow atlas, the IBL maps) compares their
-    :meth:`ShaderLibrary.digest` from frame to frame to know when a save asks for it again.
+    the include that was missing is enough). Passes ask the library for their program every frame
+    (a dict look-up), so a reload reaches them without any callback. Expanded sources are kept too,
+    until a file they include is invalidated; a pass that keeps a result computed by programs (the
+    shadow atlas, the IBL maps) compares their :meth:`ShaderLibrary.digest` from frame to frame to
+    know when a save asks for it again.
 """
 
 from __future__ import annotations
