@@ -24,6 +24,7 @@ from engine.components.effects import IBL, Sky, Tonemap
 from engine.render.renderer import Renderer
 from engine.render.shaders import ShaderLibrary
 from engine.resources import shaders_dir
+from engine.systems.render import RenderSystem
 from engine.world import World
 
 SIZE = (64, 64)
@@ -392,6 +393,52 @@ def test_a_saved_ibl_shader_recomputes_the_maps(gl_ctx: moderngl.Context, tmp_pa
         for back, level in zip(r.ibl.read_environment(), first, strict=True):
             np.testing.assert_array_equal(back, level)
         assert library.errors() == []
+    finally:
+        r.release()
+        library.release()
+
+
+def test_a_broken_ibl_shader_save_keeps_maps_loaded_from_the_disk_cache(
+    gl_ctx: moderngl.Context, tmp_path: Path
+) -> None:
+    """The usual start: the maps come from the disk cache, so the IBL programs were never built.
+    A save that does not compile then has no previous program to fall back on: the maps stay and
+    the error is listed; the fix computes the maps of the fixed text."""
+    root = tmp_path / "shaders"
+    shutil.copytree(shaders_dir(), root, ignore=shutil.ignore_patterns("__pycache__", "*.py"))
+    image = sky_radiance(latlong_directions(64, 32)).astype(np.float32)
+
+    def start() -> tuple[ShaderLibrary, Renderer, World, RenderSystem]:
+        library = ShaderLibrary(gl_ctx, root)
+        r = Renderer(gl_ctx, SIZE, library)
+        world = ball_scene(small_ibl(tmp_path / "cache"), Material(metallic=1.0, roughness=0.3))
+        world.textures["sky"] = TextureData(image.copy(), srgb=False)
+        world.spawn("/dome", Environment(texture="sky"))
+        return library, r, world, render_world(r, world)
+
+    library, r, _, _ = start()
+    first = r.ibl.read_environment()
+    r.release()
+    library.release()
+    library, r, world, system = start()
+    try:
+        assert r.ibl.last_environment is not None and r.ibl.last_environment.source == "cache"
+        prefilter = root / "ibl" / "prefilter.comp"
+        original = prefilter.read_text()
+        prefilter.write_text(original + "\nnot glsl;\n")
+        library.invalidate([prefilter])
+        system.process(world, 0.0)  # no exception: the maps from the cache stay
+        for kept, level in zip(r.ibl.read_environment(), first, strict=True):
+            np.testing.assert_array_equal(kept, level)
+        errors = library.errors()
+        assert len(errors) == 1 and "prefilter.comp" in errors[0], errors
+        marker = "imageStore(u_out, id, vec4(min(color, vec3(HALF_MAX)), 1.0));"
+        prefilter.write_text(original.replace(marker, "color *= 0.5;\n    " + marker))
+        library.invalidate([prefilter])
+        system.process(world, 0.0)
+        assert r.ibl.last_environment.source == "gpu" and library.errors() == []
+        for half, level in zip(r.ibl.read_environment(), first, strict=True):
+            np.testing.assert_allclose(half[..., :3], 0.5 * level[..., :3], rtol=2e-3, atol=1e-6)
     finally:
         r.release()
         library.release()
