@@ -96,6 +96,10 @@ class Loop:
         self.late: list[int] = []
         #: per edit, seconds the frame that handled it took (its reload, any recompile, the drawing)
         self.showing: list[float] = []
+        #: per edit, seconds of that frame spent building programs (ShaderLibrary.build_seconds: GLSL
+        #: compile and link; the driver's code generation at first use is the rest of a shader edit)
+        self.building: list[float] = []
+        self._built = 0.0  # build seconds of the last frame drawn
         #: seconds from each write to the moment its change was handed out (event, debounce, wait)
         self.to_handler: list[float] = []
         self.random = random.Random(7)
@@ -107,10 +111,13 @@ class Loop:
     def frame(self, timeout: float = 5.0) -> None:
         """Turns of the player's loop (Player.turn, what Player.run repeats) until one draws."""
         deadline = time.monotonic() + timeout
+        library = self.player.renderer.shaders
         while time.monotonic() < deadline:
             t0 = time.monotonic()
+            built = library.build_seconds
             if self.player.turn():
                 self.frame_starts.append(t0)
+                self._built = library.build_seconds - built
                 return
         raise RuntimeError(f"the player drew nothing for {timeout} s")
 
@@ -148,6 +155,7 @@ class Loop:
                 self.to_handler.append(self.handled_at - start)
                 self.late.append(sum(1 for t in self.frame_starts[:-1] if t > start))
                 self.showing.append(self.player.frame_times[-1])  # the frame alone, without a wait before it
+                self.building.append(self._built)
                 return end - start
         raise RuntimeError("the edit was never picked up")
 
@@ -163,11 +171,11 @@ class Loop:
             self.frame()
         self.settle()
 
-    def take_handled(self) -> tuple[list[float], list[int], list[float]]:
+    def take_handled(self) -> Handled:
         """Since the last call: the write -> handed out delays, the frames each change was late by,
-        and the times of the frames that showed them."""
-        out = self.to_handler, self.late, self.showing
-        self.to_handler, self.late, self.showing = [], [], []
+        the times of the frames that showed them, and what those frames spent building programs."""
+        out = self.to_handler, self.late, self.showing, self.building
+        self.to_handler, self.late, self.showing, self.building = [], [], [], []
         return out
 
     def renderer_name(self) -> str:
@@ -209,7 +217,7 @@ def attribute_case(loop: Loop, layer: Path, pattern: str, make: Callable[[int], 
     return out
 
 
-Handled = tuple[list[float], list[int], list[float]]
+Handled = tuple[list[float], list[int], list[float], list[float]]
 Row = tuple[str, list[float], float, Handled]
 Cases = Callable[["Loop"], list[tuple[str, list[float], Handled]]]
 
@@ -287,18 +295,21 @@ def main() -> None:
         where = "headless (EGL, offscreen)" if args.headless else "window"
         print(f"Machine: {machine}; {where} {args.size}; {args.edits} edits per case; debounce 50 ms\n")
         print("| case | write -> frame presented, median (ms) | max (ms) | write -> change handed out, median (ms) "
-              "| the frame showing it, median (ms) | frame time (ms) | edits a frame late |")
-        print("|---|---|---|---|---|---|---|")
-        for name, values, frame, (handled, late, showing) in rows:
+              "| the frame showing it, median (ms) | of which compile + link (ms) | frame time (ms) "
+              "| edits a frame late |")
+        print("|---|---|---|---|---|---|---|---|")
+        for name, values, frame, (handled, late, showing, building) in rows:
             print(f"| {name} | {1e3 * statistics.median(values):.0f} | {1e3 * max(values):.0f} | "
                   f"{1e3 * statistics.median(handled):.0f} | {1e3 * statistics.median(showing):.0f} | "
+                  f"{1e3 * statistics.median(building):.0f} | "
                   f"{1e3 * frame:.0f} | {sum(n > 0 for n in late)} |")
     else:
         print(machine)
-        for name, values, frame, (handled, late, showing) in rows:
+        for name, values, frame, (handled, late, showing, building) in rows:
             print(f"{name:>36}: median {1e3 * statistics.median(values):6.0f} ms, max {1e3 * max(values):6.0f} ms "
                   f"(handed out after {1e3 * statistics.median(handled):.0f} ms, that frame "
-                  f"{1e3 * statistics.median(showing):.0f} ms, frames {1e3 * frame:.0f} ms; "
+                  f"{1e3 * statistics.median(showing):.0f} ms, {1e3 * statistics.median(building):.0f} ms of it "
+                  f"compiling; frames {1e3 * frame:.0f} ms; "
                   f"{sum(n > 0 for n in late)} of {len(late)} a frame late)")
 
 
