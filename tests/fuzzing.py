@@ -575,9 +575,16 @@ def save(case: Case, outcomes: list[Outcome], corpus: Path = CORPUS) -> Path:
     return target
 
 
-def corpus_cases(corpus: Path = CORPUS, work: Path | None = None) -> Iterator[tuple[str, Case]]:
-    """Every case of the corpus, copied into `work` (a temporary folder by default) to run."""
-    for folder in sorted(p for p in corpus.iterdir() if (p / "case.json").is_file()) if corpus.is_dir() else []:
+def corpus_names(corpus: Path = CORPUS) -> list[str]:
+    """The names of the corpus's cases, in order (nothing is copied)."""
+    return sorted(p.name for p in corpus.iterdir() if (p / "case.json").is_file()) if corpus.is_dir() else []
+
+
+def corpus_cases(corpus: Path = CORPUS, work: Path | None = None,
+                 only: str | None = None) -> Iterator[tuple[str, Case]]:
+    """Every case of the corpus (or the one named `only`), copied into `work` (a temporary folder
+    by default, which the caller removes) to run."""
+    for folder in (corpus / name for name in corpus_names(corpus) if only in (None, name)):
         record = json.loads((folder / "case.json").read_text())
         base = Path(work or tempfile.mkdtemp(prefix="speculum-corpus-")) / folder.name
         shutil.copytree(folder, base)

@@ -35,19 +35,20 @@ def _report(case: fuzzing.Case, outcomes: list[fuzzing.Outcome]) -> str:
     )
 
 
-CORPUS = list(fuzzing.corpus_cases())
+CORPUS = fuzzing.corpus_names()  # the cases are copied into each test's own tmp_path, not at collection
 
 
 def test_the_corpus_holds_every_class_of_the_issue() -> None:
-    names = {name for name, _ in CORPUS}
+    names = set(CORPUS)
     for expected in ("segfault-color-temperature-nan", "bad-utf8-near-a-syntax-error", "corrupt-crate-file",
                      "xform-ops-nan-inf-string", "named-pipe-reference-sublayer-texture",
                      "layers-each-referencing-the-next-twice", "unwritable-outputs", "set-out-of-range"):
         assert expected in names
 
 
-@pytest.mark.parametrize(("name", "case"), CORPUS, ids=[name for name, _ in CORPUS])
-def test_an_input_that_once_failed_no_longer_does(worker: fuzzing.Worker, name: str, case: fuzzing.Case) -> None:
+@pytest.mark.parametrize("name", CORPUS)
+def test_an_input_that_once_failed_no_longer_does(worker: fuzzing.Worker, name: str, tmp_path: Path) -> None:
+    ((_, case),) = fuzzing.corpus_cases(work=tmp_path, only=name)
     outcomes = fuzzing.run_case(worker, case)
     assert not any(o.failure for o in outcomes), _report(case, outcomes)
 
