@@ -130,6 +130,23 @@ def test_white_furnace(renderer: Renderer, tmp_path: Path, source: str) -> None:
     assert worst[False] > 0.1, "without compensation a rough metal loses energy (single scattering)"
 
 
+def test_white_furnace_with_a_clear_coat(renderer: Renderer, tmp_path: Path) -> None:
+    """The clear coat conserves energy: a white sphere under a coat (weight 1, roughness 0.05 and
+    0.6) in a uniform environment of radiance 1 still reflects 1 within 2 % (the coat reflects Fc of
+    the environment and lets 1 - Fc of the base's through)."""
+    errors = []
+    for metallic in (0.0, 1.0):
+        for coat_roughness in (0.05, 0.6):
+            material = Material(diffuse_color=(1.0, 1.0, 1.0), metallic=metallic, roughness=0.5, clearcoat=1.0,
+                                clearcoat_roughness=coat_roughness)
+            w = ball_scene(small_ibl(tmp_path), material)
+            w.spawn("/dome", Environment(color=(1.0, 1.0, 1.0), intensity=1.0))
+            render_world(renderer, w)
+            mask = hit(renderer)
+            errors.append(float(np.abs(renderer.read_hdr()[mask] - 1.0).max()))
+    assert max(errors) <= 0.02, errors
+
+
 # -- DFG table --------------------------------------------------------------------------------
 
 

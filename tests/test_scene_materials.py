@@ -182,7 +182,7 @@ def test_hdr_and_16_bit_files_decode_to_float32(tmp_path):
     assert deep.pixels.max() == pytest.approx(1.0)
 
 
-def test_materialx_only_material_falls_back_to_display_color_with_one_warning(tmp_path, world, caplog):
+def test_materialx_only_material_reads_its_surface_defaults(tmp_path, world):
     stage, path = new_stage(tmp_path)
     material = UsdShade.Material.Define(stage, "/Looks/Mtlx")
     shader = UsdShade.Shader.Define(stage, "/Looks/Mtlx/Surface")
@@ -196,11 +196,31 @@ def test_materialx_only_material_falls_back_to_display_color_with_one_warning(tm
 
     loaded = load_scene(path, world)
 
+    assert world.component(world.entity("/A"), MeshRenderer).material == "/Looks/Mtlx"
+    m = world.materials["/Looks/Mtlx"]  # standard_surface's defaults: base 1 x base_color 0.8, roughness 0.2
+    assert m.diffuse_color == pytest.approx((0.8, 0.8, 0.8)) and m.roughness == pytest.approx(0.2)
+    assert m.ior == pytest.approx(1.5) and m.textures == {} and loaded.problems == []
+
+
+def test_unknown_materialx_surface_falls_back_to_display_color_with_one_warning(tmp_path, world, caplog):
+    stage, path = new_stage(tmp_path)
+    material = UsdShade.Material.Define(stage, "/Looks/Mtlx")
+    shader = UsdShade.Shader.Define(stage, "/Looks/Mtlx/Surface")
+    shader.CreateIdAttr("ND_studio_surface_surfaceshader")  # no such node definition
+    material.CreateSurfaceOutput("mtlx").ConnectToSource(shader.ConnectableAPI(), "surface")
+    for name in ("A", "B"):
+        mesh = quad_mesh(stage, f"/{name}")
+        mesh.CreateDisplayColorAttr([Gf.Vec3f(0.9, 0.5, 0.1)])
+        bind(mesh.GetPrim(), material)
+    stage.GetRootLayer().Save()
+
+    loaded = load_scene(path, world)
+
     key = world.component(world.entity("/A"), MeshRenderer).material
     assert key == "/A.primvars:displayColor"
     assert world.materials[key].diffuse_color == pytest.approx((0.9, 0.5, 0.1))
     found = warnings_about(caplog, "/Looks/Mtlx")
-    assert len(found) == 1 and "MaterialX" in found[0]
+    assert len(found) == 1 and "ND_studio_surface_surfaceshader" in found[0]
     assert [p.feature for p in loaded.problems] == ["MaterialX material"]
 
 
@@ -219,6 +239,44 @@ def test_preview_surface_inputs_occlusion_opacity_and_normal(tmp_path, world):
     m = world.materials["/Looks/M"]
     assert m.occlusion == pytest.approx(0.25) and m.opacity == pytest.approx(1.0)
     assert set(m.textures) == {"normal"} and m.textures["normal"].color_space == "raw"
+
+
+def test_preview_surface_specular_workflow_clearcoat_ior_and_opacity_threshold(tmp_path, world, caplog):
+    write_image(tmp_path / "spec.png", np.full((2, 2, 3), (255, 128, 0), np.uint8), "uint8")
+    write_image(tmp_path / "coat.png", np.full((2, 2, 1), 51, np.uint8), "uint8")
+    stage, path = new_stage(tmp_path)
+    material = textured(stage, "/Looks/M", "./spec.png", input_name="specularColor")
+    surface = UsdShade.Shader(stage.GetPrimAtPath("/Looks/M/Surface"))
+    surface.CreateInput("useSpecularWorkflow", Sdf.ValueTypeNames.Int).Set(1)
+    surface.CreateInput("clearcoat", Sdf.ValueTypeNames.Float).Set(0.75)
+    surface.CreateInput("ior", Sdf.ValueTypeNames.Float).Set(1.33)
+    surface.CreateInput("opacity", Sdf.ValueTypeNames.Float).Set(0.5)
+    surface.CreateInput("opacityThreshold", Sdf.ValueTypeNames.Float).Set(0.25)
+    coat = UsdShade.Shader.Define(stage, "/Looks/M/Coat")
+    coat.CreateIdAttr("UsdUVTexture")
+    coat.CreateInput("file", Sdf.ValueTypeNames.Asset).Set("./coat.png")
+    surface.CreateInput("clearcoatRoughness", Sdf.ValueTypeNames.Float).ConnectToSource(
+        coat.CreateOutput("r", Sdf.ValueTypeNames.Float))
+    bind(quad_mesh(stage, "/Q").GetPrim(), material)
+    metal = preview_material(stage, "/Looks/Metal", metallic=1.0)
+    UsdShade.Shader(stage.GetPrimAtPath("/Looks/Metal/Surface")).CreateInput(
+        "specularColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(1, 0, 0))  # unused: metallic workflow
+    bind(quad_mesh(stage, "/R").GetPrim(), metal)
+    stage.GetRootLayer().Save()
+
+    loaded = load_scene(path, world)
+
+    m = world.materials["/Looks/M"]
+    spec = m.textures["specularColor"]
+    assert spec.texture == str((tmp_path / "spec.png").resolve()) and spec.channel == "rgb"
+    assert m.specular_color == pytest.approx((1.0, 0.2158605, 0.0), abs=1e-4)  # auto: sRGB for a colour input
+    assert (m.clearcoat, m.ior, m.opacity, m.opacity_threshold) == pytest.approx((0.75, 1.33, 0.5, 0.25))
+    assert m.textures["clearcoatRoughness"].channel == "r" and m.clearcoat_roughness == pytest.approx(0.2)
+    other = world.materials["/Looks/Metal"]
+    assert other.specular_color is None and "specularColor" not in other.textures
+    assert other.clearcoat_roughness == pytest.approx(0.01) and other.ior == pytest.approx(1.5)
+    assert [p for p in loaded.problems if "inputs:st" not in p.message] == []  # (no primvar readers here)
+    assert warnings_about(caplog, "not supported") == []
 
 
 # -- lights -------------------------------------------------------------------------------------------
@@ -252,15 +310,20 @@ def test_untextured_and_8_bit_domes(tmp_path, world):
     write_image(tmp_path / "ldr.png", np.full((4, 8, 3), 255, np.uint8), "uint8")
     stage, path = new_stage(tmp_path)
     UsdLux.DomeLight.Define(stage, "/Plain").CreateColorAttr(Gf.Vec3f(0.1, 0.2, 0.3))
-    UsdLux.DomeLight.Define(stage, "/Ldr").CreateTextureFileAttr("./ldr.png")
     stage.GetRootLayer().Save()
+    other, other_path = new_stage(tmp_path, "ldr.usda")  # one dome a stage: of several, one is drawn
+    UsdLux.DomeLight.Define(other, "/Ldr").CreateTextureFileAttr("./ldr.png")
+    other.GetRootLayer().Save()
 
     load_scene(path, world)
+    ldr_world = World("material-test-ldr")
+    load_scene(other_path, ldr_world)
 
     plain = world.component(world.entity("/Plain"), Environment)
     assert plain.texture is None and plain.color == pytest.approx((0.1, 0.2, 0.3)) and plain.intensity == 1.0
-    ldr = world.component(world.entity("/Ldr"), Environment)
-    data: TextureData = world.textures[ldr.texture]
+    ldr = ldr_world.component(ldr_world.entity("/Ldr"), Environment)
+    data: TextureData = ldr_world.textures[ldr.texture]
+    ldr_world.close()
     assert data.pixels.dtype == np.float32 and data.srgb is False and data.pixels.max() == pytest.approx(1.0)
 
 

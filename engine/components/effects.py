@@ -228,6 +228,34 @@ class Lights(Settings):
 
 
 @dataclass(slots=True)
+class Transparency(Settings):
+    """Surfaces that are not opaque (engine/render/transparent.py): those with opacity below 1 and
+    no opacity threshold, drawn after the deferred lighting and lit by the same lights, image-based
+    light and shadows, blended over what is behind them; and glass (transmission), which refracts
+    the lit frame behind it. Always on: they are part of the scene."""
+
+    key: ClassVar[str] = "transparency"
+
+    mode: str = setting(
+        "sorted",
+        "How the blended surfaces combine: ``sorted``, drawn back to front (by the centre of each "
+        "draw's box) with alpha blending; ``weighted``, weighted blended order-independent "
+        "transparency (McGuire & Bavoil 2013), no sorting, exact where one surface covers a pixel.",
+        choices=("sorted", "weighted"),
+        define="TRANSPARENCY",
+    )
+    glass_thickness: float = setting(
+        0.0,
+        "How far the refracted ray runs inside glass before the frame behind is read where it "
+        "lands, metres (USD says nothing of a surface's thickness); 0: the smallest side of the "
+        "glass object's box (a pane bends little, a ball a lot).",
+        unit="m",
+        ge=0,
+        le=100,
+    )
+
+
+@dataclass(slots=True)
 class IBL(Effect):
     """Image-based light from the Environment (a DomeLight), split sum (Karis 2013).
 

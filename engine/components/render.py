@@ -22,6 +22,9 @@ class MeshData:
     tangents: (N, 4) float32 (xyz unit tangent along +u, w = handedness +-1) or None (the renderer
     derives them per pixel). groups: (first triangle, triangle count) ranges drawn with their own
     materials (USD GeomSubsets), in the order of ``MeshRenderer.materials``; None: one group.
+    colors: (N, 4) float32 linear RGB and opacity per vertex (USD ``primvars:displayColor`` and
+    ``displayOpacity``, or the primvar a material's UsdPrimvarReader names), or None; a material
+    with ``vertex_color`` reads them.
     version: bumped by whoever edits the arrays, so GPU caches know to re-upload.
     """
 
@@ -31,6 +34,7 @@ class MeshData:
     uvs: np.ndarray | None = None
     tangents: np.ndarray | None = None
     groups: list[tuple[int, int]] | None = None
+    colors: np.ndarray | None = None
     version: int = 0
 
 
@@ -83,10 +87,23 @@ class Material:
     metallic: [0, 1], default 0. roughness: perceptual roughness in [0, 1], default 0.5.
     emissive_color: linear RGB radiance added on top, default black.
     occlusion: [0, 1] ambient occlusion baked in the material, default 1 (none).
-    opacity: [0, 1], default 1 (opaque).
+    opacity: [0, 1], default 1 (opaque). opacity_threshold: [0, 1]; above 0 the surface is cut
+    out (alpha-tested) where opacity is below it, and otherwise opaque (UsdPreviewSurface 2.5).
+    specular_color: linear RGB reflectance at normal incidence of the specular workflow
+    (``useSpecularWorkflow = 1``; metallic is then unused), or None for metallic/roughness.
+    clearcoat, clearcoat_roughness: the weight [0, 1] and perceptual roughness of a second,
+    dielectric specular lobe on top (UsdPreviewSurface ``clearcoat``, ``clearcoatRoughness``).
+    ior: index of refraction of the dielectric (its f0 = ((ior - 1) / (ior + 1))^2).
+    transmission: [0, 1], how much of what is not reflected passes through (glass: MaterialX
+    ``transmission``, Omniverse OmniGlass), refracting what is behind; transmission_color: linear
+    RGB tint of what passes (MaterialX ``transmission_color``, OmniGlass ``glass_color``).
+    vertex_color: diffuseColor and opacity come from the mesh's per-vertex colours
+    (``MeshData.colors``; a UsdPrimvarReader feeding diffuseColor, or a gprim's own displayColor)
+    times the constants, where the mesh has them.
     textures: input name (``diffuseColor``, ``metallic``, ``roughness``, ``normal``, ``occlusion``,
-    ``emissiveColor``, ``opacity``) -> the texture that replaces the constant. A ``normal`` texture is a
-    tangent-space normal map (values in [0, 1] remapped by its scale/bias, typically 2 and -1).
+    ``emissiveColor``, ``opacity``, ``specularColor``, ``clearcoat``, ``clearcoatRoughness``) -> the
+    texture that replaces the constant. A ``normal`` texture is a tangent-space normal map (values
+    in [0, 1] remapped by its scale/bias, typically 2 and -1).
     """
 
     diffuse_color: tuple[float, float, float] = (0.18, 0.18, 0.18)
@@ -95,6 +112,14 @@ class Material:
     emissive_color: tuple[float, float, float] = (0.0, 0.0, 0.0)
     occlusion: float = 1.0
     opacity: float = 1.0
+    opacity_threshold: float = 0.0
+    specular_color: tuple[float, float, float] | None = None
+    clearcoat: float = 0.0
+    clearcoat_roughness: float = 0.01
+    ior: float = 1.5
+    transmission: float = 0.0
+    transmission_color: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    vertex_color: bool = False
     textures: dict[str, TextureRef] = field(default_factory=dict)
 
 

@@ -8,8 +8,14 @@ target            format          contents
 RT0               RGBA8 UNORM     albedo.rgb (linear, not sRGB-encoded), perceptual roughness
 RT1               RGBA16F         world-space unit shading normal xyz, metallic
 RT2 (emissive)    RGBA16F         emissive radiance rgb (linear), material ambient occlusion
+RT3 (specular)    RGBA8 UNORM     dielectric reflectance at normal incidence f0.rgb, clearcoat weight
+RT4 (coat)        R8 UNORM        clearcoat perceptual roughness
 depth             DEPTH32F        window depth 0..1 (1: nothing drawn; OpenGL's default depth range)
 ================  ==============  ===============================================================
+
+RT3's f0 is what a non-metal reflects head-on: ((ior - 1) / (ior + 1))^2 grey in the metallic
+workflow (0.04 at UsdPreviewSurface's default ior 1.5), ``specularColor`` in the specular workflow
+(where metallic is 0); lighting takes ``mix(f0, albedo, metallic)`` (UsdPreviewSurface 2.5).
 
 RT1 stores the normal uncompressed (half floats, about 1e-3 precision per component) rather than
 octahedral-packed: 8 bytes a pixel buys exact readback and no decode cost, and memory is not what
@@ -22,9 +28,11 @@ channels and wrap modes, is compiled into the program (one variant per material 
 the first time it is drawn): branching on uniforms instead cost llvmpipe 45 ms against 19 ms for
 the untextured sphere-on-a-plane golden scene at 1280x720. A texture key missing from World.textures
 uses the TextureRef's fallback (one warning per key). ``normal`` is a tangent-space normal map: the
-frame is the mesh's tangents when it has them, else derived per pixel (gbuffer.frag). ``opacity``
-is not used: the deferred pass draws every surface opaque. The camera's MaterialOverride, when
-present, scales and offsets roughness and metallic of every material.
+frame is the mesh's tangents when it has them, else derived per pixel (gbuffer.frag). A material
+with ``opacity_threshold`` is alpha-tested (its fragments with opacity below the threshold are
+discarded); one with opacity below 1 and no threshold, or with transmission, is not drawn here but
+by the transparent pass (engine/render/transparent.py, :func:`is_transparent`). The camera's
+MaterialOverride, when present, scales and offsets roughness and metallic of every material.
 
 Culling: back faces are culled (MeshData triangles are counter-clockwise); a draw whose world matrix
 mirrors (negative determinant) flips the front-face winding so it is culled correctly too;
@@ -43,7 +51,7 @@ import moderngl
 import numpy as np
 
 from engine.components.effects import MaterialOverride
-from engine.components.render import Material, TextureRef
+from engine.components.render import Material, MeshData, TextureRef
 from engine.render import textures as tex
 from engine.render.frame import Draw, FrameData
 from engine.render.meshes import GpuMesh
@@ -57,6 +65,8 @@ log = logging.getLogger(__name__)
 ALBEDO_ROUGHNESS = "gbuffer.albedo_roughness"
 NORMAL_METALLIC = "gbuffer.normal_metallic"
 EMISSIVE = "gbuffer.emissive"
+SPECULAR = "gbuffer.specular"
+COAT = "gbuffer.coat"
 DEPTH = "gbuffer.depth"
 
 VERTEX = "gbuffer/gbuffer.vert"
@@ -64,10 +74,10 @@ FRAGMENT = "gbuffer/gbuffer.frag"
 VIEW_SHADER = "gbuffer/view.comp"
 
 #: UsdPreviewSurface inputs a texture may replace, in the order of their texture units (MAP_*).
-#: (``opacity`` is not among them: the deferred pass draws every surface opaque.)
-MAPS = ("diffuseColor", "metallic", "roughness", "normal", "occlusion", "emissiveColor")
+MAPS = ("diffuseColor", "metallic", "roughness", "normal", "occlusion", "emissiveColor", "opacity",
+        "specularColor", "clearcoat", "clearcoatRoughness")
 #: Inputs whose 8-bit textures are sRGB-encoded colour under TextureRef.color_space "auto".
-COLOR_INPUTS = frozenset({"diffuseColor", "emissiveColor"})
+COLOR_INPUTS = frozenset({"diffuseColor", "emissiveColor", "specularColor"})
 #: TextureRef.channel values, in the order of their CHANNEL_* numbers.
 CHANNELS = ("rgb", "r", "g", "b", "a")
 #: Texture colour spaces (TextureRef.color_space).
@@ -82,10 +92,14 @@ NO_MAPS: MaterialLayout = (None,) * len(MAPS)
 
 
 def defines(
-    has_uv: bool, has_tangent: bool, instanced: bool, layout: MaterialLayout = NO_MAPS
+    has_uv: bool, has_tangent: bool, instanced: bool, layout: MaterialLayout = NO_MAPS, alpha_test: bool = False,
+    vertex_color: bool = False,
 ) -> dict[str, DefineValue]:
-    """The #defines of the G-buffer program for one kind of mesh and one material layout."""
-    out: dict[str, DefineValue] = {"HAS_UV": has_uv, "HAS_TANGENT": has_tangent, "INSTANCED": instanced}
+    """The #defines of the G-buffer program for one kind of mesh and one material layout (with
+    `alpha_test`: fragments whose opacity is under u_opacity_threshold are discarded; with
+    `vertex_color`: albedo and opacity times the mesh's per-vertex colours)."""
+    out: dict[str, DefineValue] = {"HAS_UV": has_uv, "HAS_TANGENT": has_tangent, "INSTANCED": instanced,
+                                   "ALPHA_TEST": alpha_test, "VERTEX_COLOR": vertex_color}
     out["MAPS"] = len(MAPS)
     out.update({f"WRAP_{name.upper()}": i for i, name in enumerate(tex.WRAP_MODES)})
     out.update({f"CHANNEL_{name.upper()}": i for i, name in enumerate(CHANNELS)})
@@ -120,6 +134,47 @@ def uv_transform_rows(transform: tuple[float, float, float, float, float]) -> np
     return np.array([[c * su, -s * sv, tu], [s * su, c * sv, tv]])
 
 
+def dielectric_f0(material: Material) -> tuple[float, float, float]:
+    """What `material` reflects head-on where it is not metal: its specularColor in the specular
+    workflow, else ((ior - 1) / (ior + 1))^2 (UsdPreviewSurface 2.5; 0.04 at ior 1.5)."""
+    if material.specular_color is not None:
+        return tuple(float(min(max(c, 0.0), 1.0)) for c in material.specular_color)  # type: ignore[return-value]
+    ior = float(material.ior)
+    f0 = ((ior - 1.0) / (ior + 1.0)) ** 2 if math.isfinite(ior) and ior > 0.0 else 0.04
+    return (min(f0, 1.0),) * 3
+
+
+def is_transparent(material: Material, mesh: MeshData | None = None) -> bool:
+    """Whether `material` (on `mesh`) is drawn by the transparent pass rather than into the
+    G-buffer: opacity below 1 (an opacity texture, or vertex opacities below 1 that the material
+    reads) without an opacity threshold, or transmission."""
+    if float(material.transmission) > 0.0:
+        return True
+    if float(material.opacity_threshold) > 0.0:
+        return False
+    if float(material.opacity) < 1.0 or "opacity" in material.textures:
+        return True
+    return bool(material.vertex_color) and mesh is not None and _translucent_vertices(mesh)
+
+
+_TRANSLUCENT: dict[tuple[int, int], bool] = {}
+
+
+def _translucent_vertices(mesh: MeshData) -> bool:
+    """Whether some vertex colour of `mesh` has opacity below 1 (remembered per mesh version)."""
+    if mesh.colors is None:
+        return False
+    key = (id(mesh), mesh.version)
+    found = _TRANSLUCENT.get(key)
+    if found is None:
+        colors = np.asarray(mesh.colors)
+        found = bool(colors.size) and bool((colors.reshape(-1, 4)[:, 3] < 1.0).any())
+        if len(_TRANSLUCENT) > 4096:
+            _TRANSLUCENT.clear()
+        _TRANSLUCENT[key] = found
+    return found
+
+
 def decodes_srgb(name: str, ref: TextureRef, srgb_file: bool) -> bool:
     """Whether input `name` reads its texture as sRGB colour (decoded to linear)."""
     if ref.color_space not in COLOR_SPACES:
@@ -140,6 +195,8 @@ class GBufferPass(Pass):
         Target(ALBEDO_ROUGHNESS, 4, "f1"),
         Target(NORMAL_METALLIC, 4, "f2"),
         Target(EMISSIVE, 4, "f2"),
+        Target(SPECULAR, 4, "f1"),
+        Target(COAT, 1, "f1"),
         Target(DEPTH, depth=True),
     )
     views = (
@@ -149,6 +206,8 @@ class GBufferPass(Pass):
         View("metallic", raw=True, doc="metallic"),
         View("depth", raw=True, doc="window depth, raw 0..1"),
         View("occlusion", raw=True, doc="the material's ambient occlusion"),
+        View("f0", raw=True, doc="the dielectric reflectance at normal incidence (specularColor, or from ior)"),
+        View("clearcoat", raw=True, doc="clearcoat weight in red, its roughness in green"),
     )
 
     def __init__(self, gpu: RenderContext) -> None:
@@ -156,9 +215,9 @@ class GBufferPass(Pass):
         self.meshes = gpu.meshes
         self.instances = gpu.instances
         self.textures = gpu.textures
+        self.binder = MaterialBinder(gpu.textures)
         self._fbo: moderngl.Framebuffer | None = None
         self._fbo_generation = -1
-        self._warned: set[str] = set()
 
     def framebuffer(self) -> moderngl.Framebuffer:
         """The framebuffer over the current G-buffer targets (rebuilt after a resize)."""
@@ -167,7 +226,7 @@ class GBufferPass(Pass):
                 self._fbo.release()
             t = self.targets
             self._fbo = self.ctx.framebuffer(
-                color_attachments=[t[ALBEDO_ROUGHNESS], t[NORMAL_METALLIC], t[EMISSIVE]],
+                color_attachments=[t[ALBEDO_ROUGHNESS], t[NORMAL_METALLIC], t[EMISSIVE], t[SPECULAR], t[COAT]],
                 depth_attachment=t[DEPTH],
             )
             self._fbo_generation = t.generation
@@ -214,9 +273,13 @@ class GBufferPass(Pass):
             assert draw.instances is not None
             batch = self.instances.get(draw.instance_key, draw.instances, draw.instance_version)
         for first, count, material in group_ranges(gpu, draw):
+            if is_transparent(material, draw.mesh):
+                continue  # the transparent pass draws it
             bound = self._material(material, frame)
+            alpha_test = float(material.opacity_threshold) > 0.0
+            colors = bool(material.vertex_color) and gpu.has_colors
             program = self.shaders.program(
-                VERTEX, FRAGMENT, defines(gpu.has_uvs, gpu.has_tangents, instanced, bound.layout)
+                VERTEX, FRAGMENT, defines(gpu.has_uvs, gpu.has_tangents, instanced, bound.layout, alpha_test, colors)
             )
             if id(program) not in prepared:
                 set_uniform(program, "u_view_projection", frame.view_projection)
@@ -242,19 +305,62 @@ class GBufferPass(Pass):
                 vao.render(moderngl.TRIANGLES, vertices=count, first=first, instances=n)
 
     def _material(self, m: Material, frame: FrameData) -> _BoundMaterial:
-        """Bind `m`'s textures to their units and return its layout and uniform values."""
+        return self.binder.bind(m, frame)
+
+    def show(self, frame: FrameData, view: str, out: moderngl.Texture) -> None:
+        t = self.targets
+        defines: dict[str, DefineValue] = {f"VIEW_{choice_define(v.name)}": i for i, v in enumerate(self.views)}
+        defines["VIEW"] = f"VIEW_{choice_define(view)}"
+        self.gpu.dispatch(
+            self.shaders.compute(VIEW_SHADER, defines), t.size,
+            textures=[
+                ("u_albedo_roughness", t[ALBEDO_ROUGHNESS]),
+                ("u_normal_metallic", t[NORMAL_METALLIC]),
+                ("u_emissive", t[EMISSIVE]),
+                ("u_specular", t[SPECULAR]),
+                ("u_coat", t[COAT]),
+                ("u_depth", t[DEPTH]),
+            ],
+            images=[(out, False, True, 0)],
+        )
+
+    def release(self) -> None:
+        if self._fbo is not None:
+            self._fbo.release()
+            self._fbo = None
+
+
+class MaterialBinder:
+    """Binds materials' textures (through the renderer's TextureCache) for the programs that read
+    gbuffer/maps.glsl: the G-buffer's, and the shadow passes' alpha test. Warns once per missing
+    texture key."""
+
+    def __init__(self, textures: tex.TextureCache) -> None:
+        self.textures = textures
+        self._warned: set[str] = set()
+
+    def bind(self, m: Material, frame: FrameData, names: tuple[str, ...] = MAPS) -> _BoundMaterial:
+        """Bind `m`'s textures of inputs `names` to their units and return its layout and uniform values."""
+        specular_workflow = m.specular_color is not None
         out = _BoundMaterial(
             albedo=tuple(float(c) for c in m.diffuse_color),
             roughness=float(m.roughness),
-            metallic=float(m.metallic),
+            metallic=0.0 if specular_workflow else float(m.metallic),
             emissive=tuple(float(c) for c in m.emissive_color),
             occlusion=float(m.occlusion),
+            f0=dielectric_f0(m),
+            clearcoat=float(min(max(m.clearcoat, 0.0), 1.0)),
+            clearcoat_roughness=float(min(max(m.clearcoat_roughness, 0.0), 1.0)),
+            opacity=float(min(max(m.opacity, 0.0), 1.0)),
+            opacity_threshold=float(m.opacity_threshold),
         )
         layout: list[MapLayout] = [None] * len(MAPS)
         for slot, name in enumerate(MAPS):
             ref = m.textures.get(name)
-            if ref is None:
+            if ref is None or name not in names:
                 continue
+            if (name == "metallic" and specular_workflow) or (name == "specularColor" and not specular_workflow):
+                continue  # UsdPreviewSurface: one workflow's input or the other's, never both
             data = frame.textures.get(ref.texture)
             if data is None:
                 if ref.texture not in self._warned:
@@ -276,26 +382,6 @@ class GBufferPass(Pass):
         out.layout = tuple(layout)
         return out
 
-    def show(self, frame: FrameData, view: str, out: moderngl.Texture) -> None:
-        t = self.targets
-        defines: dict[str, DefineValue] = {f"VIEW_{choice_define(v.name)}": i for i, v in enumerate(self.views)}
-        defines["VIEW"] = f"VIEW_{choice_define(view)}"
-        self.gpu.dispatch(
-            self.shaders.compute(VIEW_SHADER, defines), t.size,
-            textures=[
-                ("u_albedo_roughness", t[ALBEDO_ROUGHNESS]),
-                ("u_normal_metallic", t[NORMAL_METALLIC]),
-                ("u_emissive", t[EMISSIVE]),
-                ("u_depth", t[DEPTH]),
-            ],
-            images=[(out, False, True, 0)],
-        )
-
-    def release(self) -> None:
-        if self._fbo is not None:
-            self._fbo.release()
-            self._fbo = None
-
 
 @dataclass(slots=True)
 class _BoundMaterial:
@@ -306,6 +392,11 @@ class _BoundMaterial:
     metallic: float
     emissive: tuple[float, ...]
     occlusion: float
+    f0: tuple[float, ...] = (0.04, 0.04, 0.04)
+    clearcoat: float = 0.0
+    clearcoat_roughness: float = 0.01
+    opacity: float = 1.0
+    opacity_threshold: float = 0.0
     layout: MaterialLayout = NO_MAPS
     scale: np.ndarray = field(default_factory=lambda: np.ones((len(MAPS), 4)))
     bias: np.ndarray = field(default_factory=lambda: np.zeros((len(MAPS), 4)))
@@ -324,6 +415,23 @@ class _BoundMaterial:
             self.metallic = value[0]
         elif name == "occlusion":
             self.occlusion = value[0]
+        elif name == "specularColor":
+            self.f0 = value
+        elif name == "clearcoat":
+            self.clearcoat = value[0]
+        elif name == "clearcoatRoughness":
+            self.clearcoat_roughness = value[0]
+        elif name == "opacity":
+            self.opacity = value[0]
+
+    def apply_opacity(self, program: moderngl.Program) -> None:
+        """The uniforms of the alpha test alone (the shadow passes' programs)."""
+        set_uniform(program, "u_opacity", self.opacity)
+        set_uniform(program, "u_opacity_threshold", self.opacity_threshold)
+        set_uniform(program, "u_map_scale", self.scale)
+        set_uniform(program, "u_map_bias", self.bias)
+        set_uniform(program, "u_map_uv_s", self.uv_s)
+        set_uniform(program, "u_map_uv_t", self.uv_t)
 
     def apply(self, program: moderngl.Program) -> None:
         set_uniform(program, "u_albedo", self.albedo)
@@ -331,6 +439,11 @@ class _BoundMaterial:
         set_uniform(program, "u_metallic", self.metallic)
         set_uniform(program, "u_emissive", self.emissive)
         set_uniform(program, "u_occlusion", self.occlusion)
+        set_uniform(program, "u_f0", self.f0)
+        set_uniform(program, "u_clearcoat", self.clearcoat)
+        set_uniform(program, "u_clearcoat_roughness", self.clearcoat_roughness)
+        set_uniform(program, "u_opacity", self.opacity)
+        set_uniform(program, "u_opacity_threshold", self.opacity_threshold)
         set_uniform(program, "u_map_scale", self.scale)
         set_uniform(program, "u_map_bias", self.bias)
         set_uniform(program, "u_map_uv_s", self.uv_s)

@@ -30,8 +30,8 @@ from __future__ import annotations
 
 import logging
 import math
+from typing import Any
 
-import moderngl
 import numpy as np
 
 from engine.components.effects import Lighting
@@ -99,6 +99,86 @@ def select_lights(lights: list[LightData], limit: int) -> list[LightData]:
     return ranked[:limit]
 
 
+#: What lighting a surface reads besides the G-buffer (shaders/lighting/surface.glsl): the DFG
+#: table, the environment, the shadow maps, the local lights and their shadows. A pass that lights
+#: surfaces (this one, the transparent pass) reads these and fills :func:`light_bindings`.
+LIGHT_READS = (
+    ibl.DFG_TABLE,
+    Input(ibl.ENVIRONMENT_LIGHT, optional=True, define="HAS_IBL"),
+    Input(shadows.MAPS, optional=True),
+    Input(lights.LOCAL_LIGHTS, optional=True, define="HAS_LOCAL_LIGHTS"),
+    Input(local_shadows.LOCAL_SHADOWS, optional=True, define="HAS_LOCAL_SHADOWS"),
+)
+
+
+def directional_lights(frame: FrameData, settings: Lighting) -> list[LightData]:
+    """The directional lights a frame shades with: at most Lighting.max_directional_lights, the
+    brightest, or the default rig's key light (see default_rig)."""
+    rig = default_rig(frame, settings)
+    if rig is not None:
+        return [rig]
+    return select_lights(frame.lights, settings.max_directional_lights)
+
+
+def light_bindings(reader: Pass, frame: FrameData, settings: Lighting,
+                   directional: list[LightData]) -> tuple[list[tuple[str, Any]], dict[str, object]]:
+    """(textures, uniforms) of shaders/lighting/surface.glsl for `reader`, a pass whose reads
+    include LIGHT_READS, shading `directional` (binds the local lights' storage buffers)."""
+    maps = reader.input(shadows.MAPS)
+    env = reader.input(ibl.ENVIRONMENT_LIGHT)
+    dfg = reader.input(ibl.DFG_TABLE)
+    assert dfg is not None, "the IBL pass publishes the DFG table every frame"
+    textures: list[tuple[str, Any]] = [("u_dfg", dfg.texture)]
+    if env is not None:
+        textures.append(("u_prefiltered", env.maps.prefiltered))
+    if maps is not None:
+        textures.append(("u_shadow_atlas", maps.atlas))
+    n = settings.max_directional_lights
+    directions = np.zeros((n, 3))
+    radiance = np.zeros((n, 3))
+    sin_sigma = np.zeros(n)
+    for i, light in enumerate(directional):
+        directions[i] = light.direction
+        radiance[i] = light.radiance
+        sin_sigma[i] = math.sin(math.radians(min(max(float(light.angle), 0.0), 180.0)) / 2.0)
+    uniforms: dict[str, object] = {}
+    shadowed = -1
+    if maps is not None:
+        caster = frame.lights[maps.light]
+        shadowed = next((i for i, light in enumerate(directional) if light is caster), -1)
+        uniforms.update(maps.uniforms())
+    camera = np.linalg.inv(frame.view)
+    forward = -camera[:3, 2] / np.linalg.norm(camera[:3, 2])
+    uniforms.update({
+        "u_camera_position": tuple(float(c) for c in frame.camera_position),
+        "u_camera_forward": tuple(float(c) for c in forward),
+        "u_light_count": len(directional),
+        "u_light_direction": directions,
+        "u_light_radiance": radiance,
+        "u_light_sin_sigma": sin_sigma,
+        "u_shadow_light": shadowed,
+        "u_dfg_size": float(dfg.size),
+    })
+    local = reader.input(lights.LOCAL_LIGHTS)
+    if local is not None:
+        local.bind()
+        uniforms.update(local.uniforms())
+        textures += local.textures()
+        local_maps = reader.input(local_shadows.LOCAL_SHADOWS)
+        if local_maps is not None:
+            local_maps.bind()
+            uniforms.update(local_maps.uniforms())
+            textures.append(("u_local_shadow_atlas", local_maps.atlas))
+    if env is not None:
+        uniforms.update({
+            "u_prefiltered_lods": float(env.maps.levels - 1),
+            "u_sh": env.maps.sh,
+            "u_env_from_world": env.from_world,
+            "u_env_radiance": tuple(float(c) for c in env.radiance),
+        })
+    return textures, uniforms
+
+
 class LightingPass(Pass):
     """Shades the G-buffer into the HDR target, with what the IBL, shadow, AO and reflection passes
     produced this frame."""
@@ -109,14 +189,12 @@ class LightingPass(Pass):
         gbuffer.ALBEDO_ROUGHNESS,
         gbuffer.NORMAL_METALLIC,
         gbuffer.EMISSIVE,
+        gbuffer.SPECULAR,
+        gbuffer.COAT,
         gbuffer.DEPTH,
-        ibl.DFG_TABLE,
-        Input(ibl.ENVIRONMENT_LIGHT, optional=True, define="HAS_IBL"),
-        Input(shadows.MAPS, optional=True),
+        *LIGHT_READS,
         Input(AMBIENT_OCCLUSION, optional=True, define="HAS_AO"),
         Input(SCREEN_REFLECTIONS, optional=True, define="HAS_SSR"),
-        Input(lights.LOCAL_LIGHTS, optional=True, define="HAS_LOCAL_LIGHTS"),
-        Input(local_shadows.LOCAL_SHADOWS, optional=True, define="HAS_LOCAL_SHADOWS"),
     )
     writes = (Target(HDR, 4, "f2"),)
     views = (
@@ -141,35 +219,13 @@ class LightingPass(Pass):
 
     def run(self, frame: FrameData) -> None:
         settings = self.settings_of(frame)
-        maps = self.input(shadows.MAPS)
-        env = self.input(ibl.ENVIRONMENT_LIGHT)
-        dfg = self.input(ibl.DFG_TABLE)
-        assert dfg is not None, "the IBL pass publishes the DFG table every frame"
         shader = self.shaders.compute(SHADER, defines(settings, self.gpu.view.name, self.input_defines()))
         t = self.targets
-        textures: list[tuple[str, moderngl.Texture | moderngl.TextureCube]] = [
-            ("u_albedo_roughness", t[gbuffer.ALBEDO_ROUGHNESS]),
-            ("u_normal_metallic", t[gbuffer.NORMAL_METALLIC]),
-            ("u_emissive", t[gbuffer.EMISSIVE]),
-            ("u_depth", t[gbuffer.DEPTH]),
-            ("u_dfg", dfg.texture),
-        ]
-        for slot, uniform in ((AMBIENT_OCCLUSION, "u_ao"), (SCREEN_REFLECTIONS, "u_ssr")):
-            if self.has(slot):
-                textures.append((uniform, t[slot]))
-        if env is not None:
-            textures.append(("u_prefiltered", env.maps.prefiltered))
-        if maps is not None:
-            textures.append(("u_shadow_atlas", maps.atlas))
-
-        directional = select_lights(frame.lights, settings.max_directional_lights)
-        rig = default_rig(frame, settings)
-        if rig is not None:
-            directional = [rig]
-            if not self._told_rig:
-                log.info("no light the engine draws and no DomeLight: lit by the default rig, a key light that "
-                         "follows the camera (--set lighting.default_light=false turns it off)")
-                self._told_rig = True
+        directional = directional_lights(frame, settings)
+        if default_rig(frame, settings) is not None and not self._told_rig:
+            log.info("no light the engine draws and no DomeLight: lit by the default rig, a key light that "
+                     "follows the camera (--set lighting.default_light=false turns it off)")
+            self._told_rig = True
         if len(directional) < len(frame.lights) and not self._warned_lights:
             log.warning(
                 "%d directional lights, shading the %d brightest (Lighting.max_directional_lights)",
@@ -177,49 +233,18 @@ class LightingPass(Pass):
                 len(directional),
             )
             self._warned_lights = True
-        n = settings.max_directional_lights
-        directions = np.zeros((n, 3))
-        radiance = np.zeros((n, 3))
-        sin_sigma = np.zeros(n)
-        for i, light in enumerate(directional):
-            directions[i] = light.direction
-            radiance[i] = light.radiance
-            sin_sigma[i] = math.sin(math.radians(min(max(float(light.angle), 0.0), 180.0)) / 2.0)
-        uniforms: dict[str, object] = {}
-        shadowed = -1
-        if maps is not None:
-            caster = frame.lights[maps.light]
-            shadowed = next((i for i, light in enumerate(directional) if light is caster), -1)
-            uniforms.update(maps.uniforms())
-
-        camera = np.linalg.inv(frame.view)
-        forward = -camera[:3, 2] / np.linalg.norm(camera[:3, 2])
-        uniforms.update({
-            "u_inverse_view_projection": np.linalg.inv(frame.view_projection),
-            "u_camera_position": tuple(float(c) for c in frame.camera_position),
-            "u_camera_forward": tuple(float(c) for c in forward),
-            "u_light_count": len(directional),
-            "u_light_direction": directions,
-            "u_light_radiance": radiance,
-            "u_light_sin_sigma": sin_sigma,
-            "u_shadow_light": shadowed,
-            "u_dfg_size": float(dfg.size),
-        })
-        local = self.input(lights.LOCAL_LIGHTS)
-        if local is not None:
-            local.bind()
-            uniforms.update(local.uniforms())
-            textures += local.textures()
-            local_maps = self.input(local_shadows.LOCAL_SHADOWS)
-            if local_maps is not None:
-                local_maps.bind()
-                uniforms.update(local_maps.uniforms())
-                textures.append(("u_local_shadow_atlas", local_maps.atlas))
-        if env is not None:
-            uniforms.update({
-                "u_prefiltered_lods": float(env.maps.levels - 1),
-                "u_sh": env.maps.sh,
-                "u_env_from_world": env.from_world,
-                "u_env_radiance": tuple(float(c) for c in env.radiance),
-            })
+        light_textures, uniforms = light_bindings(self, frame, settings, directional)
+        textures: list[tuple[str, Any]] = [
+            ("u_albedo_roughness", t[gbuffer.ALBEDO_ROUGHNESS]),
+            ("u_normal_metallic", t[gbuffer.NORMAL_METALLIC]),
+            ("u_emissive", t[gbuffer.EMISSIVE]),
+            ("u_specular", t[gbuffer.SPECULAR]),
+            ("u_coat", t[gbuffer.COAT]),
+            ("u_depth", t[gbuffer.DEPTH]),
+            *light_textures,
+        ]
+        for slot, uniform in ((AMBIENT_OCCLUSION, "u_ao"), (SCREEN_REFLECTIONS, "u_ssr")):
+            if self.has(slot):
+                textures.append((uniform, t[slot]))
+        uniforms["u_inverse_view_projection"] = np.linalg.inv(frame.view_projection)
         self.gpu.dispatch(shader, t.size, textures=textures, images=[(t[HDR], False, True, 0)], uniforms=uniforms)

@@ -32,7 +32,7 @@ import moderngl
 import numpy as np
 
 from engine.components.effects import Lights
-from engine.render import shadows
+from engine.render import gbuffer, shadows
 from engine.render.frame import Draw, FrameData, LocalLightData, perspective
 from engine.render.passes import Pass, RenderContext
 
@@ -161,6 +161,7 @@ class LocalShadowPass(Pass):
         super().__init__(gpu)
         self.meshes = gpu.meshes
         self.instances = gpu.instances
+        self.binder = gbuffer.MaterialBinder(gpu.textures)
         #: This frame's maps, or None when no local light casts shadows.
         self.maps: LocalShadowMaps | None = None
         #: Keep a light's tiles while nothing it sees changed.
@@ -256,7 +257,7 @@ class LocalShadowPass(Pass):
                 self._fbo.scissor = (*origin, resolution, resolution)
                 self._fbo.clear(depth=1.0)
                 for draw in draws:
-                    shadows.draw_depth(ctx, self.shaders, self.meshes, self.instances, draw, face.matrix)
+                    shadows.draw_depth(self.gpu, self.binder, frame, draw, face.matrix)
         finally:
             self._fbo.scissor = None  # type: ignore[assignment]  # None: scissor test off (moderngl)
             ctx.enable_only(moderngl.NOTHING)

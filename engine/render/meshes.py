@@ -27,6 +27,7 @@ ATTRIBUTES: dict[str, tuple[str, int]] = {
     "in_normal": ("normals", 3),
     "in_uv": ("uvs", 2),
     "in_tangent": ("tangents", 4),
+    "in_color": ("colors", 4),
 }
 #: The per-instance matrix attribute (mat4, four locations, one step per instance).
 INSTANCE_ATTRIBUTE = "in_instance"
@@ -55,6 +56,10 @@ class GpuMesh:
     @property
     def has_tangents(self) -> bool:
         return "tangents" in self.buffers
+
+    @property
+    def has_colors(self) -> bool:
+        return "colors" in self.buffers
 
     def vertex_array(
         self, ctx: moderngl.Context, program: moderngl.Program, instances: moderngl.Buffer | None = None
@@ -151,6 +156,8 @@ class MeshCache:
             arrays["uvs"] = _array(key, "uvs", mesh.uvs, 2, np.float32)
         if mesh.tangents is not None:
             arrays["tangents"] = _array(key, "tangents", mesh.tangents, 4, np.float32)
+        if mesh.colors is not None:
+            arrays["colors"] = _array(key, "colors", mesh.colors, 4, np.float32)
         for name, a in arrays.items():
             if a.shape[0] != n:
                 raise ValueError(f"mesh {key!r}: {name} has {a.shape[0]} rows, positions has {n}")

@@ -58,6 +58,7 @@ from engine.render.ssr import SSRPass
 from engine.render.targets import Targets
 from engine.render.textures import TextureCache
 from engine.render.tonemap import TonemapPass
+from engine.render.transparent import TransparentPass
 from engine.settings import Catalog
 
 P = TypeVar("P", bound=Pass)
@@ -86,7 +87,8 @@ class ShowViewPass(Pass):
 #: IBL (compute, when the environment or its settings change), SSAO (compute), SSR (compute, reads
 #: last frame's history), local shadows (raster, the atlas of the shadowed local lights), local
 #: lights (packed and clustered, compute), lighting (compute), sky
-#: (raster, depth-tested background), history (the lit HDR kept with mips for next frame's SSR),
+#: (raster, depth-tested background), transparent (raster: the surfaces that are not opaque, lit
+#: forward and blended over the frame), history (the lit HDR kept with mips for next frame's SSR),
 #: the debug view, tonemap (compute).
 PASSES: tuple[type[Pass], ...] = (
     GBufferPass,
@@ -98,6 +100,7 @@ PASSES: tuple[type[Pass], ...] = (
     LightsPass,
     LightingPass,
     SkyPass,
+    TransparentPass,
     HistoryPass,
     ShowViewPass,
     TonemapPass,
@@ -309,6 +312,8 @@ class Renderer:
             "rt1": self._read(gbuffer.NORMAL_METALLIC, 4, np.float16).astype(np.float32),
             "emissive": rt2[..., :3].copy(),
             "occlusion": rt2[..., 3].copy(),
+            "rt3": self._read(gbuffer.SPECULAR, 4, np.uint8).copy(),
+            "coat": self._read(gbuffer.COAT, 1, np.uint8)[..., 0].copy(),
             "depth": self._read(gbuffer.DEPTH, 1, np.float32)[..., 0].copy(),
         }
 

@@ -41,10 +41,11 @@ import moderngl
 import numpy as np
 
 from engine.components.effects import Shadows
+from engine.render import gbuffer
 from engine.render.frame import Draw, FrameData, LightData
 from engine.render.meshes import InstanceCache, MeshCache
 from engine.render.passes import Pass, RenderContext
-from engine.render.shaders import DefineValue, ShaderLibrary
+from engine.render.shaders import DefineValue
 from engine.render.uniforms import set_uniform
 from engine.settings import defines as settings_defines
 
@@ -259,6 +260,7 @@ class ShadowPass(Pass):
         super().__init__(gpu)
         self.meshes = gpu.meshes
         self.instances = gpu.instances
+        self.binder = gbuffer.MaterialBinder(gpu.textures)
         #: This frame's shadow maps, or None when nothing casts shadows.
         self.maps: ShadowMaps | None = None
         #: Keep the atlas of the last frame when nothing that shapes it changed.
@@ -431,14 +433,14 @@ class ShadowPass(Pass):
                         lo, hi = tile_extent(box, cascade.to_tile)[:, :2]
                         if np.any(hi < reach[0]) or np.any(lo > reach[1]):
                             continue  # casts into the tile, but not into the rectangle redrawn
-                    self._draw(draw, projection)
+                    self._draw(frame, draw, projection)
         finally:
             self._fbo.scissor = None  # type: ignore[assignment]  # None: scissor test off (moderngl)
             ctx.enable_only(moderngl.NOTHING)
             ctx.depth_func = "<"
 
-    def _draw(self, draw: Draw, projection: np.ndarray) -> None:
-        draw_depth(self.ctx, self.shaders, self.meshes, self.instances, draw, projection)
+    def _draw(self, frame: FrameData, draw: Draw, projection: np.ndarray) -> None:
+        draw_depth(self.gpu, self.binder, frame, draw, projection)
 
     def _release_atlas(self) -> None:
         if self._fbo is not None:
@@ -453,26 +455,40 @@ class ShadowPass(Pass):
         self.maps = None
 
 
-def draw_depth(ctx: moderngl.Context, shaders: ShaderLibrary, meshes: MeshCache, instances: InstanceCache,
-               draw: Draw, projection: np.ndarray) -> None:
+def draw_depth(gpu: RenderContext, binder: gbuffer.MaterialBinder, frame: FrameData, draw: Draw,
+               projection: np.ndarray) -> None:
     """Draw the depth of `draw` through world -> clip `projection` (4, 4) into the bound
-    framebuffer (shaders/shadows/shadow.vert); the local lights' shadows draw with it too."""
-    gpu = meshes.get(draw.mesh_key, draw.mesh)
-    if gpu.count == 0 or abs(float(np.linalg.det(draw.world[:3, :3]))) < 1e-30:
+    framebuffer (shaders/shadows/shadow.vert); the local lights' shadows draw with it too. Each
+    piece (GeomSubset) by its material: a transparent one casts nothing (gbuffer.is_transparent),
+    a cut-out one is alpha-tested against its opacity (through `binder`), the rest are opaque."""
+    gpu_mesh = gpu.meshes.get(draw.mesh_key, draw.mesh)
+    if gpu_mesh.count == 0 or abs(float(np.linalg.det(draw.world[:3, :3]))) < 1e-30:
         return
     instanced = draw.instances is not None
-    program = shaders.program(VERTEX, FRAGMENT, {"INSTANCED": instanced})
-    set_uniform(program, "u_light_projection", projection)
-    set_uniform(program, "u_model", draw.world)
-    if not instanced:
-        gpu.vertex_array(ctx, program).render(moderngl.TRIANGLES, vertices=gpu.count)
-        return
-    assert draw.instances is not None
-    batch = instances.get(draw.instance_key, draw.instances, draw.instance_version)
-    for buffer, count in ((batch.buffer, batch.positive), (batch.mirrored, batch.count - batch.positive)):
-        if buffer is not None and count > 0:
-            vao = gpu.vertex_array(ctx, program, buffer)
-            vao.render(moderngl.TRIANGLES, vertices=gpu.count, instances=count)
+    batch = None
+    if instanced:
+        assert draw.instances is not None
+        batch = gpu.instances.get(draw.instance_key, draw.instances, draw.instance_version)
+    for first, count, material in gbuffer.group_ranges(gpu_mesh, draw):
+        if gbuffer.is_transparent(material, draw.mesh):
+            continue
+        defines: dict[str, DefineValue] = {"INSTANCED": instanced}
+        bound = None
+        if float(material.opacity_threshold) > 0.0:
+            bound = binder.bind(material, frame, ("opacity",))
+            defines = {**gbuffer.defines(gpu_mesh.has_uvs, False, instanced, bound.layout, True), **defines}
+        program = gpu.shaders.program(VERTEX, FRAGMENT, defines)
+        set_uniform(program, "u_light_projection", projection)
+        set_uniform(program, "u_model", draw.world)
+        if bound is not None:
+            bound.apply_opacity(program)
+        if batch is None:
+            gpu_mesh.vertex_array(gpu.ctx, program).render(moderngl.TRIANGLES, vertices=count, first=first)
+            continue
+        for buffer, n in ((batch.buffer, batch.positive), (batch.mirrored, batch.count - batch.positive)):
+            if buffer is not None and n > 0:
+                vao = gpu_mesh.vertex_array(gpu.ctx, program, buffer)
+                vao.render(moderngl.TRIANGLES, vertices=count, first=first, instances=n)
 
 
 def depth_sources() -> list[tuple[str, dict[str, DefineValue]]]:
@@ -481,10 +497,13 @@ def depth_sources() -> list[tuple[str, dict[str, DefineValue]]]:
 
 
 def draw_signature(draw: Draw) -> bytes:
-    """Bytes that change whenever what `draw` casts would: its mesh (and version), instances and
-    world matrix."""
+    """Bytes that change whenever what `draw` casts would: its mesh (and version), instances,
+    world matrix, and what of its materials decides where it casts (opacity, its threshold and
+    texture, transmission)."""
+    materials = [draw.material, *(draw.materials or [])]
+    cut = [(m.opacity, m.opacity_threshold, m.transmission, m.textures.get("opacity")) for m in materials]
     key = repr((draw.mesh_key, id(draw.mesh), draw.mesh.version, draw.instance_key, id(draw.instances),
-                draw.instance_version)).encode()
+                draw.instance_version, cut)).encode()
     return key + b"|" + np.ascontiguousarray(draw.world).tobytes()
 
 

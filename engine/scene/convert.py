@@ -16,7 +16,8 @@ Per prim type:
   ``displayColor`` attribute path, else DEFAULT_MATERIAL.
   GeomSubsets of the ``materialBind`` family give MeshData.groups and MeshRenderer.materials.
 - Camera -> Camera plus the default effect settings with the prim's ``engine:`` overrides.
-- DistantLight -> DirectionalLight; DomeLight -> Environment; other lights warn (engine/scene/lights.py).
+- DistantLight -> DirectionalLight; DomeLight -> Environment (of several, one: lights.DomeChoice); other
+  lights warn (engine/scene/lights.py).
 - PointInstancer -> PointInstances (engine/scene/instancing.py); its prototypes are not entities.
 - Any prim with ``engine:scripts`` -> ScriptSpec (engine/scene/engine_data.py).
 - Other gprims (Points, BasisCurves, NurbsPatch...): one warning per type, no component.
@@ -37,6 +38,8 @@ from engine.scene.camera import read_camera
 from engine.scene.engine_data import read_engine_data
 from engine.scene.instancing import point_instances
 from engine.scene.material import MaterialInfo, bound_material, display_color_material, read_material
+from engine.scene.materialx import MaterialXReader, referenced_document, usd_surface_shader
+from engine.scene.mdl import mdl_surface_shader, read_mdl
 from engine.scene.mesh import MeshRead, read_mesh
 from engine.scene.problems import Problems
 from engine.scene.textures import Textures
@@ -78,8 +81,13 @@ class Converter:
         self.meters_per_unit = meters_per_unit
         self.problems = problems
         self.textures = Textures(world, problems)
-        #: material prim path -> what was read (None: no UsdPreviewSurface, displayColor instead)
+        #: Which DomeLight is the environment (engine/scene/lights.py).
+        self.domes = lights.DomeChoice(stage, time, self.textures, problems)
+        #: material prim path (or binding target into a .mtlx document) -> what was read (None: not
+        #: readable, displayColor instead)
         self.materials: dict[str, MaterialInfo | None] = {}
+        #: MaterialX documents and networks (engine/scene/materialx.py)
+        self.mtlx = MaterialXReader(self.textures, problems, time)
         #: mesh key -> what was read (None: not drawable, warned)
         self.meshes: dict[str, MeshRead | None] = {}
         #: prim paths of the cameras converted, in order
@@ -131,9 +139,10 @@ class Converter:
             else:
                 self.problems.skip(path, "invisible light")
         elif lights.is_dome(prim):
-            if visible:
-                result.components.append(lights.dome_light(prim, self.time, self.textures, self.problems))
-            else:
+            environment = self.domes.environment(prim) if visible else None
+            if environment is not None:
+                result.components.append(environment)
+            elif not visible:
                 self.problems.skip(path, "invisible light")
         elif lights.is_local(prim):
             if visible:
@@ -170,7 +179,7 @@ class Converter:
         key = asset_key(prim)
         material, uv_set = self.material_of(prim)
         subsets = material_subsets(prim, self.time) if prim.IsA(UsdGeom.Mesh) else []
-        read = self.read(prim, key, uv_set, subsets)
+        read = self.read(prim, key, uv_set, subsets, self.color_request(material))
         if read is None:
             self.problems.skip(str(prim.GetPath()), "mesh not drawable")
             return None
@@ -184,14 +193,17 @@ class Converter:
             mesh=key, material=material, visible=visible, materials=materials, double_sided=double_sided
         )
 
-    def read(self, prim: Any, key: str, uv_set: str | None, subsets: list[tuple[Any, np.ndarray]]) -> MeshRead | None:
-        """The mesh under `key`, converted the first time it is asked for."""
+    def read(self, prim: Any, key: str, uv_set: str | None, subsets: list[tuple[Any, np.ndarray]],
+             colors: tuple[str | None, str | None] | None = None) -> MeshRead | None:
+        """The mesh under `key`, converted the first time it is asked for; `colors`: the colour and
+        opacity primvars to read per vertex (see color_request)."""
         if key in self.meshes:
             return self.meshes[key]
         source = prim.GetPrimInPrototype() if prim.IsInstanceProxy() else prim
         read: MeshRead | None
         if source.IsA(UsdGeom.Mesh):
-            read = read_mesh(UsdGeom.Mesh(source), self.time, self.problems, uv_set, [f for _, f in subsets] or None)
+            read = read_mesh(UsdGeom.Mesh(source), self.time, self.problems, uv_set, [f for _, f in subsets] or None,
+                             colors)
             if read is not None and read.scheme != "none":
                 self.problems.once(
                     ("subdivision", read.scheme),
@@ -221,7 +233,9 @@ class Converter:
             if info is not None:
                 return asset_key(material.GetPrim()), info.uv_sets[0] if info.uv_sets else None
         else:
-            self._check_binding(prim)
+            found = self._check_binding(prim)
+            if found is not None:
+                return found
         from_color = display_color_material(prim, self.time, self.problems)
         if from_color is None:
             return DEFAULT_MATERIAL, None
@@ -229,11 +243,23 @@ class Converter:
         self.world.materials[key] = value
         return key, None
 
+    def color_request(self, key: str) -> tuple[str | None, str | None] | None:
+        """(colour primvar, opacity primvar) the mesh must read per vertex for material `key` (a
+        ``vertex_color`` material: a UsdPrimvarReader's primvars, or a gprim's displayColor and
+        displayOpacity), or None."""
+        material = self.world.materials.get(key)
+        if material is None or not material.vertex_color:
+            return None
+        info = self.materials.get(key)
+        if info is not None and (info.color_primvar or info.opacity_primvar):
+            return info.color_primvar, info.opacity_primvar
+        return "displayColor", "displayOpacity"
+
     def material_info(self, material: Any) -> MaterialInfo | None:
         """What UsdShade.Material `material` reads as, read once per key (see asset_key)."""
         key = asset_key(material.GetPrim())
         if key not in self.materials:
-            info = read_material(material, self.time, self.textures, self.problems)
+            info = self._read_material(material)
             self.materials[key] = info
             if info is not None:
                 self.world.materials[key] = info.material
@@ -246,22 +272,46 @@ class Converter:
                     )
         return self.materials[key]
 
-    def _check_binding(self, prim: Any) -> None:
-        """Warn (once per target) when the prim's material:binding names no Material: most often a
-        MaterialX document (.mtlx) that this usd-core cannot read, so the Material never composed."""
-        for target in UsdShade.MaterialBindingAPI(prim).GetDirectBindingRel().GetTargets():
+    def _read_material(self, material: Any) -> MaterialInfo | None:
+        """A UsdShade.Material read by what its surface is: a MaterialX network (outputs:mtlx:surface),
+        else a UsdPreviewSurface, else an Omniverse MDL shader (OmniPBR, OmniGlass); otherwise
+        read_material's warning and None."""
+        mtlx = usd_surface_shader(material)
+        if mtlx is not None:
+            return self.mtlx.usd(material, mtlx)
+        shader, _, _ = material.ComputeSurfaceSource(UsdShade.Tokens.universalRenderContext)
+        if not (shader and shader.GetShaderId() == "UsdPreviewSurface"):
+            mdl = mdl_surface_shader(material)
+            if mdl is not None:
+                return read_mdl(material, mdl, self.time, self.textures, self.problems)
+        return read_material(material, self.time, self.textures, self.problems)
+
+    def _check_binding(self, prim: Any) -> tuple[str, str | None] | None:
+        """The material of a binding into a MaterialX document (.mtlx): usd-core cannot compose
+        one, so the Material never exists and engine/scene/materialx.py reads the document itself
+        (key: the binding target path). Else warn (once per target) that the binding names no
+        Material, and None."""
+        binding = UsdShade.MaterialBindingAPI(prim)
+        _, relationship = binding.ComputeBoundMaterial(UsdShade.Tokens.preview)
+        for target in (relationship or binding.GetDirectBindingRel()).GetTargets():
+            if target.IsPropertyPath():  # the collection of a collection binding
+                continue
             target_prim = self.stage.GetPrimAtPath(target)
             if target_prim and target_prim.IsA(UsdShade.Material):
                 continue
-            mtlx = _mtlx_reference(self.stage, target)
-            if mtlx:
-                self.problems.once(
-                    ("binding", mtlx),
-                    f"{prim.GetPath()}.material:binding targets {target}, a MaterialX-only material from {mtlx}, "
-                    "which this USD cannot read; using displayColor (the first binding into that document)",
-                    str(prim.GetPath()),
-                    "MaterialX material",
-                )
+            mtlx = referenced_document(self.stage, target)
+            if mtlx is not None:
+                key = str(target)
+                if key not in self.materials:
+                    info = self.mtlx.referenced(key, mtlx[0], mtlx[1], str(prim.GetPath()))
+                    self.materials[key] = info
+                    if info is not None:
+                        self.world.materials[key] = info.material
+                else:
+                    self.mtlx.referenced(key, mtlx[0], mtlx[1], str(prim.GetPath()))  # records the binding
+                info = self.materials[key]
+                if info is not None:
+                    return key, info.uv_sets[0] if info.uv_sets else None
             else:
                 self.problems.once(
                     ("binding", str(target)),
@@ -269,12 +319,17 @@ class Converter:
                     str(prim.GetPath()),
                     "missing material",
                 )
+        return None
 
     def subset_material(self, prim: Any, subset: Any) -> str:
         """Material key of one GeomSubset: its bound material, else the mesh's own."""
         material = bound_material(subset.GetPrim())
         if material is not None and self.material_info(material) is not None:
             return asset_key(material.GetPrim())
+        if material is None:
+            found = self._check_binding(subset.GetPrim())
+            if found is not None:
+                return found[0]
         return self.material_of(prim)[0]
 
 
@@ -295,16 +350,3 @@ def material_subsets(prim: Any, time: Any) -> list[tuple[Any, np.ndarray]]:
         indices = subset.GetIndicesAttr().Get(time)
         out.append((subset, np.asarray(indices if indices is not None else [], dtype=np.int64)))
     return out
-
-
-def _mtlx_reference(stage: Any, path: Any) -> str | None:
-    """The .mtlx file an ancestor of `path` references (the prim that would hold the material), or None."""
-    for ancestor in path.GetPrefixes()[::-1]:
-        prim = stage.GetPrimAtPath(ancestor)
-        if not prim:
-            continue
-        for spec in prim.GetPrimStack():
-            for ref in spec.referenceList.GetAddedOrExplicitItems():
-                if str(ref.assetPath).lower().endswith(".mtlx"):
-                    return str(ref.assetPath)
-    return None

@@ -11,7 +11,12 @@
   ``poleAxis`` (``scene``: the stage's up axis, ``Y``, ``Z``) may put it on +Z, in which case
   :func:`dome_pole_rotation` gives the rotation the loader adds to the entity so that its +Y is the pole.
   ``texture:format`` other than ``latlong`` / ``automatic`` is not supported (one warning; the
-  dome's colour is used untextured).
+  dome's colour is used untextured). The image is any asset USD's resolver opens (a file, an entry
+  of a .usdz package: engine/scene/textures.py).
+- Several DomeLights: one environment is drawn (:class:`DomeChoice`), the first visible one in
+  composition (namespace traversal) order that decodes (its texture loads, or it has none); the
+  others make no Environment (skipped as UNUSED_DOME, which ``speculum check`` lists) and one
+  warning names them. The ones tried before it that failed are reported as their textures are.
 - SphereLight, RectLight, DiskLight, CylinderLight: a :class:`LocalLight` (its docstring gives
   the frames and units): ``color`` (and colour temperature), ``intensity * 2^exposure``,
   ``normalize``, the sizes, ``treatAsPoint`` / ``treatAsLine``, UsdLux's ``diffuse`` and
@@ -30,7 +35,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pxr import Sdf, UsdLux
+from pxr import Sdf, Usd, UsdGeom, UsdLux
 
 from engine.components.render import DirectionalLight, Environment, LocalLight, TextureData
 from engine.scene import read
@@ -105,14 +110,124 @@ def dome_light(prim: Any, time: Any, textures: Textures, problems: Problems) -> 
             f"DomeLight texture:format {texture_format}",
         )
         return environment
-    if asset.resolvedPath:
-        file = Path(asset.resolvedPath)
+    if asset.resolvedPath:  # a file, or ``/a/b.usdz[sky.exr]`` inside a package: read through Ar
+        file = str(asset.resolvedPath)
     else:
         stack = attr.GetPropertyStack(time)
-        file = Path(stack[0].layer.ComputeAbsolutePath(asset.path)) if stack else Path(asset.path).absolute()
+        file = str(stack[0].layer.ComputeAbsolutePath(asset.path)) if stack else str(Path(asset.path).absolute())
     key = textures.get(file, f"{path}.inputs:texture:file")
     environment.texture = _linear(textures, key)
     return environment
+
+
+#: Why a DomeLight made no Environment when another one is the environment (Problems.skip).
+UNUSED_DOME = "DomeLight not used: another one is the environment"
+
+
+class DomeChoice:
+    """Which DomeLight of `stage` is the environment (see the module docstring); decided the first
+    time a dome is converted, from all the stage's domes, so that a load and a reload that converts
+    only some prims agree."""
+
+    def __init__(self, stage: Any, time: Any, textures: Textures, problems: Problems) -> None:
+        self.stage = stage
+        self.time = time
+        self.textures = textures
+        self.problems = problems
+        #: Prim path of the dome that is the environment, once decided.
+        self.chosen: str | None = None
+        #: Prim paths of the domes that are not, in composition order.
+        self.unused: list[str] = []
+        self._made: dict[str, Environment] = {}
+        self._decided = False
+
+    def environment(self, prim: Any) -> Environment | None:
+        """The Environment of visible dome `prim`, or None (recorded as skipped) when another dome
+        is the environment."""
+        path = str(prim.GetPath())
+        if not self._decided:
+            self._decide(prim)
+        if path != self.chosen:
+            self.problems.skip(path, UNUSED_DOME)
+            return None
+        made = self._made.get(path)
+        return made if made is not None else dome_light(prim, self.time, self.textures, self.problems)
+
+    def _decide(self, met: Any) -> None:
+        self._decided = True
+        domes = visible_domes(self.stage, self.time)
+        if all(d.GetPath() != met.GetPath() for d in domes):  # the walk reached one the scan did not
+            domes = sorted([*domes, met], key=_namespace_order)
+        failed: list[str] = []
+        for dome in domes:
+            path = str(dome.GetPath())
+            environment = dome_light(dome, self.time, self.textures, self.problems)
+            self._made[path] = environment
+            if _decodes(dome, environment, self.textures, self.time):
+                self.chosen = path
+                break
+            failed.append(path)
+        if self.chosen is None:
+            self.chosen = str(domes[0].GetPath())
+            why = "the first in composition order (none of them decodes)"
+        elif failed:
+            why = f"the first in composition order that decodes ({', '.join(failed)} did not)"
+        else:
+            why = "the first in composition order"
+        self.unused = [str(d.GetPath()) for d in domes if str(d.GetPath()) != self.chosen]
+        if self.unused:
+            self.problems.warn(
+                f"{self.chosen}: the stage has {len(domes)} DomeLights and one environment is drawn: this one, "
+                f"{why}; not used: {', '.join(self.unused)}",
+                self.chosen,
+                "several DomeLights",
+            )
+
+
+def visible_domes(stage: Any, time: Any) -> list[Any]:
+    """The DomeLight / DomeLight_1 prims of `stage` the loader converts (active, defined, not
+    abstract, instance proxies included; visible, purpose neither guide nor proxy), in composition
+    (namespace traversal) order."""
+    lights = UsdLux.LightListAPI(stage.GetPseudoRoot()).ComputeLightList(UsdLux.LightListAPI.ComputeModeIgnoreCache)
+    domes = []
+    for path in lights:
+        prim = stage.GetPrimAtPath(path)
+        if not prim or not is_dome(prim):
+            continue
+        imageable = UsdGeom.Imageable(prim)
+        if imageable.ComputeVisibility(time) == UsdGeom.Tokens.invisible or imageable.ComputePurpose() in (
+            UsdGeom.Tokens.guide, UsdGeom.Tokens.proxy
+        ):
+            continue
+        domes.append(prim)
+    return sorted(domes, key=_namespace_order)
+
+
+_ALL_CHILDREN = Usd.TraverseInstanceProxies(Usd.PrimAllPrimsPredicate)
+
+
+def _namespace_order(prim: Any) -> tuple[int, ...]:
+    """Where `prim` comes in a depth-first walk of its stage: its index among its parent's children
+    (composed order, instance proxies included), for each ancestor from the root."""
+    indices: list[int] = []
+    while not prim.IsPseudoRoot():
+        parent = prim.GetParent()
+        names = list(parent.GetFilteredChildrenNames(_ALL_CHILDREN))
+        indices.append(names.index(prim.GetName()) if prim.GetName() in names else len(names))
+        prim = parent
+    return tuple(reversed(indices))
+
+
+def _decodes(prim: Any, environment: Environment, textures: Textures, time: Any) -> bool:
+    """Whether dome `prim`'s Environment is what it authored: untextured because it names no
+    texture, or with its texture decoded (not a checker for a missing or unreadable file, nor
+    untextured for an unsupported format)."""
+    if environment.texture is not None:
+        return not textures.failed(environment.texture)
+    light = UsdLux.DomeLight(prim) if prim.IsA(UsdLux.DomeLight) else UsdLux.DomeLight_1(prim)
+    attr = light.GetTextureFileAttr()
+    asset = read.get(attr, time, Problems()) if attr.HasAuthoredValue() else None  # read (and warned) before
+    return not (isinstance(asset, Sdf.AssetPath) and asset.path)
 
 
 def _linear(textures: Textures, key: str) -> str:

@@ -60,6 +60,7 @@ from engine.scene.camera import framing_camera
 from engine.scene.convert import Converter
 from engine.scene.layers import LayerError, open_error, preflight
 from engine.scene.lights import dome_pole_rotation, is_dome
+from engine.scene.materialx import DocumentUse
 from engine.scene.problems import Problem, Problems
 from engine.scene.usd_text import safe_text
 from engine.scene.xform import compose, compose_many, decompose, decompose_many, stage_correction
@@ -101,6 +102,8 @@ class LoadedScene:
     problems: every warning and error met while loading, in order (USD's own included).
     skipped: (prim path, why) of the prims that made no entity or no drawable, in order.
     failed_textures: the texture files drawn as a checker because they are missing or unreadable.
+    documents: the MaterialX documents (.mtlx) materials were read from -> what was read from each
+    (engine/scene/materialx.py), for hot reload to watch and re-read.
     catalog: the settings schema camera settings were read with (reused by hot reload).
     """
 
@@ -116,6 +119,7 @@ class LoadedScene:
     problems: list[Problem] = field(default_factory=list)
     skipped: list[tuple[str, str]] = field(default_factory=list)
     failed_textures: list[Path] = field(default_factory=list)
+    documents: dict[Path, DocumentUse] = field(default_factory=dict)
     catalog: Catalog = field(default_factory=default_catalog)
 
     @property
@@ -162,7 +166,10 @@ def load_scene(
         stage = _open_stage(file)
     del graph  # the stage holds the layers it uses now
     composition = {usd_log.clean(str(error)) for error in stage.GetCompositionErrors()}
+    composition = {text for text in composition if not _mtlx_format_error(text)}
     for problem in opening.problems(composition):
+        if _mtlx_format_error(problem.message):
+            continue  # usd-core cannot compose a .mtlx reference; engine/scene/materialx.py reads it
         problems.add(problem)
     if not opening.by_message:  # USD reported them some other way: list them ourselves
         for text in sorted(composition):
@@ -213,11 +220,18 @@ def load_scene(
         problems=problems.items,
         skipped=problems.skipped,
         failed_textures=converter.textures.failed_files,
+        documents=converter.mtlx.uses,
         catalog=catalog,
     )
 
 
 # -- opening ------------------------------------------------------------------------------------
+
+
+def _mtlx_format_error(text: str) -> bool:
+    """Whether a USD diagnostic is its failure to open a .mtlx reference (usd-core has no MaterialX
+    file format): not a problem of the scene, since the loader reads the document itself."""
+    return "Cannot determine file format" in text and ".mtlx" in text.lower()
 
 
 def _open_stage(file: Path) -> Any:

@@ -3,8 +3,10 @@
 :func:`read_material` follows the UsdPreviewSurface specification (openusd.org, "UsdPreviewSurface
 Specification", version 2.5):
 
-- ``diffuseColor``, ``emissiveColor``, ``metallic``, ``roughness``, ``occlusion``, ``opacity`` and
-  ``normal`` are read as constants or, when connected (directly, through NodeGraphs or through the
+- ``diffuseColor``, ``emissiveColor``, ``metallic``, ``roughness``, ``occlusion``, ``opacity``,
+  ``normal``, ``clearcoat``, ``clearcoatRoughness`` and (with ``useSpecularWorkflow = 1``, which
+  makes ``Material.specular_color``) ``specularColor`` are read as constants or, when connected
+  (directly, through NodeGraphs or through the
   material's interface inputs: USD's ``GetValueProducingAttributes``), from a ``UsdUVTexture``. A
   texture becomes a :class:`TextureRef` in ``Material.textures``: file (decoded once into
   World.textures, engine/scene/textures.py), the output it is read through (``rgb``, ``r``...),
@@ -17,10 +19,14 @@ Specification", version 2.5):
   (with its channel, colour space, scale and bias applied), or the reader's ``fallback`` when the
   file is missing or unreadable (the spec's meaning of fallback), so that consumers that do not
   sample textures still see the right overall colour.
+- ``ior`` and ``opacityThreshold`` are constants (a texture on them gives its mean, with one
+  warning). ``ior`` is at least 1; the [0, 1] inputs are clamped.
 - ``auto`` colour space reads 8-bit sRGB-tagged files as sRGB for colour inputs (diffuseColor,
-  emissiveColor) and as raw values for the others (TextureRef's convention).
-- A material whose surface is not a UsdPreviewSurface (MaterialX-only, MDL...) is not read: the
-  caller falls back to the gprim's displayColor, with one warning naming the material.
+  emissiveColor, specularColor) and as raw values for the others (TextureRef's convention).
+- A material whose surface is not a UsdPreviewSurface is read by engine/scene/materialx.py (a
+  ``outputs:mtlx:surface`` network) or engine/scene/mdl.py (OmniPBR / OmniGlass) when it is one of
+  those (engine/scene/convert.py chooses); otherwise it is not read: the caller falls back to the
+  gprim's displayColor, with one warning naming the material.
 """
 
 from __future__ import annotations
@@ -36,7 +42,7 @@ from pxr import Sdf, UsdGeom, UsdShade
 from engine import values
 from engine.components.render import Material, TextureData, TextureRef
 from engine.scene.problems import Problems
-from engine.scene.textures import Textures
+from engine.scene.textures import Textures, needs_square_grid
 
 #: UsdPreviewSurface inputs read -> the spec's default (they match Material's defaults).
 DEFAULTS: dict[str, Any] = {
@@ -47,8 +53,15 @@ DEFAULTS: dict[str, Any] = {
     "occlusion": 1.0,
     "opacity": 1.0,
     "normal": (0.0, 0.0, 1.0),
+    "specularColor": (0.0, 0.0, 0.0),
+    "clearcoat": 0.0,
+    "clearcoatRoughness": 0.01,
+    "ior": 1.5,
+    "opacityThreshold": 0.0,
 }
-COLOR_INPUTS = ("diffuseColor", "emissiveColor")
+COLOR_INPUTS = ("diffuseColor", "emissiveColor", "specularColor")
+#: Inputs read as constants only: a texture on them stands in as its mean (Material has no slot).
+CONSTANT_INPUTS = ("ior", "opacityThreshold")
 _CHANNELS = {"r": 0, "g": 1, "b": 2, "a": 3}
 _WRAPS = ("black", "clamp", "repeat", "mirror")
 #: UsdUVTexture.inputs:sourceColorSpace values (engine/render/gbuffer.py COLOR_SPACES).
@@ -58,10 +71,14 @@ _READER_IDS = ("UsdPrimvarReader_float2", "UsdPrimvarReader_float3", "UsdPrimvar
 
 @dataclass(slots=True)
 class MaterialInfo:
-    """What :func:`read_material` made: the Material and the UV sets (primvar names) it reads."""
+    """What :func:`read_material` made: the Material and the UV sets (primvar names) it reads;
+    color_primvar, opacity_primvar: the primvars a UsdPrimvarReader feeds diffuseColor and opacity
+    from (the mesh reads them into MeshData.colors; Material.vertex_color is then set)."""
 
     material: Material
     uv_sets: list[str] = field(default_factory=list)
+    color_primvar: str | None = None
+    opacity_primvar: str | None = None
 
 
 def bound_material(prim: Any) -> Any:
@@ -97,28 +114,24 @@ def read_material(material: Any, time: Any, textures: Textures, problems: Proble
         problems.once(
             ("primvar reader",),
             f"{path}: {', '.join(f'inputs:{n}' for n in reader.primvar_inputs)} of {shader.GetPath()} read a "
-            "primvar through a UsdPrimvarReader, which is not supported; using the input's constant "
-            "(this is the first such material)",
+            "primvar through a UsdPrimvarReader, which only diffuseColor and opacity can (as vertex colours); "
+            "using the input's constant (this is the first such material)",
             path,
             "primvar reader on a surface input",
         )
-    if int(reader.value("useSpecularWorkflow", 0)) == 1:
-        problems.once(
-            ("useSpecularWorkflow",),
-            f"{shader.GetPath()}.inputs:useSpecularWorkflow = 1: the specular workflow is not supported; "
-            "reading the material as metallic/roughness (this is the first such material)",
-            path,
-            "useSpecularWorkflow",
-        )
+    for name in CONSTANT_INPUTS:
+        if reader.textures.pop(name, None) is not None:
+            problems.once(
+                ("textured input", name),
+                f"{shader.GetPath()}.inputs:{name} reads a texture; it is a constant here, the texture's mean "
+                "(this is the first such material)",
+                path,
+                f"textured {name}",
+            )
+    specular = int(reader.value("useSpecularWorkflow", 0)) == 1
+    if not specular:
+        reader.textures.pop("specularColor", None)  # only read in the specular workflow
     opacity = float(inputs["opacity"])
-    if opacity < 1.0 or "opacity" in reader.textures:
-        problems.once(
-            ("opacity",),
-            f"{shader.GetPath()}.inputs:opacity: transparency is not supported yet; drawn opaque "
-            "(this is the first such material)",
-            path,
-            "opacity",
-        )
     return MaterialInfo(
         material=Material(
             diffuse_color=_color(inputs["diffuseColor"]),
@@ -127,38 +140,87 @@ def read_material(material: Any, time: Any, textures: Textures, problems: Proble
             emissive_color=_color(inputs["emissiveColor"], upper=None),
             occlusion=float(np.clip(float(inputs["occlusion"]), 0.0, 1.0)),
             opacity=float(np.clip(opacity, 0.0, 1.0)),
+            opacity_threshold=float(np.clip(float(inputs["opacityThreshold"]), 0.0, 1.0)),
+            specular_color=_color(inputs["specularColor"]) if specular else None,
+            clearcoat=float(np.clip(float(inputs["clearcoat"]), 0.0, 1.0)),
+            clearcoat_roughness=float(np.clip(float(inputs["clearcoatRoughness"]), 0.0, 1.0)),
+            ior=_ior(float(inputs["ior"])),
+            vertex_color=bool(reader.vertex_primvars),
             textures=reader.textures,
         ),
         uv_sets=list(dict.fromkeys(ref.uv_set for ref in reader.textures.values())),
+        color_primvar=reader.vertex_primvars.get("diffuseColor"),
+        opacity_primvar=reader.vertex_primvars.get("opacity"),
     )
 
 
-def display_color_material(prim: Any, time: Any, problems: Problems) -> tuple[str, Material] | None:
-    """(key, Material) from the gprim's ``primvars:displayColor``, or None when unauthored.
-
-    The key is the attribute's path (``/World/Ball.primvars:displayColor``). A displayColor that
-    varies over the surface is not supported yet: its mean is used, with a warning.
-    """
-    primvar = UsdGeom.Gprim(prim).GetDisplayColorPrimvar()
-    if not primvar or not primvar.HasAuthoredValue():
-        return None
+def varies(primvar: Any, time: Any, width: int) -> bool:
+    """Whether `primvar` is authored with values that differ over the surface (not constant)."""
+    if not primvar or not primvar.HasAuthoredValue() or primvar.GetInterpolation() == UsdGeom.Tokens.constant:
+        return False
     values = primvar.ComputeFlattened(time)
-    if values is None or not len(values):
+    if values is None or len(values) < 2:
+        return False
+    try:
+        array = np.asarray(values, dtype=np.float64).reshape(-1, width)
+    except (TypeError, ValueError):
+        return False
+    return not np.allclose(array, array[0])
+
+
+def display_color_material(prim: Any, time: Any, problems: Problems) -> tuple[str, Material] | None:
+    """(key, Material) from the gprim's ``primvars:displayColor`` and ``displayOpacity``, or None
+    when neither is authored.
+
+    The key is the attribute's path (``/World/Ball.primvars:displayColor``). A displayColor or
+    displayOpacity that varies over the surface makes a white ``vertex_color`` material: the mesh
+    reads them per vertex (engine/scene/mesh.py, MeshData.colors); a constant one is the colour.
+    """
+    gprim = UsdGeom.Gprim(prim)
+    primvar, opacity_primvar = gprim.GetDisplayColorPrimvar(), gprim.GetDisplayOpacityPrimvar()
+    has_color = bool(primvar) and primvar.HasAuthoredValue()
+    has_opacity = bool(opacity_primvar) and opacity_primvar.HasAuthoredValue()
+    if not has_color and not has_opacity:
         return None
-    colors = np.asarray(values, dtype=np.float64).reshape(-1, 3)
-    interpolation = primvar.GetInterpolation()
-    if interpolation != UsdGeom.Tokens.constant and len(colors) > 1 and not np.allclose(colors, colors[0]):
+    key = str((primvar if has_color else opacity_primvar).GetAttr().GetPath())
+    if varies(primvar, time, 3) or varies(opacity_primvar, time, 1):
+        if prim.IsA(UsdGeom.Mesh):
+            return key, Material(diffuse_color=(1.0, 1.0, 1.0), vertex_color=True)
         problems.once(
-            ("displayColor", str(interpolation)),
-            f"{prim.GetPath()}.primvars:displayColor has {interpolation!r} interpolation; per-vertex colours "
-            "are not supported yet, using their mean (this is the first such gprim)",
+            ("displayColor varies", str(prim.GetTypeName())),
+            f"{prim.GetPath()}: its displayColor or displayOpacity varies over the surface, which only a Mesh "
+            f"draws; this {prim.GetTypeName()} uses their mean (this is the first such gprim)",
             str(prim.GetPath()),
-            f"displayColor {interpolation}",
+            f"varying displayColor on {prim.GetTypeName()}",
         )
-        color = colors.mean(axis=0)
-    else:
-        color = colors[0]
-    return str(primvar.GetAttr().GetPath()), Material(diffuse_color=_color(color))
+        color = _mean(primvar, time, 3, (0.18, 0.18, 0.18)) if has_color else (0.18, 0.18, 0.18)
+        opacity = _mean(opacity_primvar, time, 1, (1.0,))[0] if has_opacity else 1.0
+        return key, Material(diffuse_color=_color(color), opacity=float(np.clip(opacity, 0.0, 1.0)))
+    color = _first(primvar, time, 3, (0.18, 0.18, 0.18)) if has_color else (0.18, 0.18, 0.18)
+    opacity = _first(opacity_primvar, time, 1, (1.0,))[0] if has_opacity else 1.0
+    return key, Material(diffuse_color=_color(color), opacity=float(np.clip(opacity, 0.0, 1.0)))
+
+
+def _mean(primvar: Any, time: Any, width: int, default: tuple[float, ...]) -> tuple[float, ...]:
+    """The mean value of `primvar` (width numbers), or `default` when none reads."""
+    try:
+        array = np.asarray(primvar.ComputeFlattened(time), dtype=np.float64).reshape(-1, width)
+    except (TypeError, ValueError):
+        return default
+    finite = array[np.isfinite(array).all(axis=1)]
+    return tuple(float(v) for v in finite.mean(axis=0)) if len(finite) else default
+
+
+def _first(primvar: Any, time: Any, width: int, default: tuple[float, ...]) -> tuple[float, ...]:
+    """The first value of `primvar` (width numbers), or `default` when it has none that reads."""
+    values = primvar.ComputeFlattened(time)
+    try:
+        array = np.asarray(values, dtype=np.float64).reshape(-1, width)
+    except (TypeError, ValueError):
+        return default
+    if not len(array) or not np.isfinite(array[0]).all():
+        return default
+    return tuple(float(v) for v in array[0])
 
 
 class _Reader:
@@ -172,6 +234,8 @@ class _Reader:
         self.problems = problems
         self.textures: dict[str, TextureRef] = {}
         self.primvar_inputs: list[str] = []
+        #: input name -> the primvar a UsdPrimvarReader feeds it from (diffuseColor, opacity).
+        self.vertex_primvars: dict[str, str] = {}
 
     def value(self, name: str, default: Any) -> Any:
         """The constant of input `name` (a stand-in when textured; see the module docstring), of
@@ -209,6 +273,12 @@ class _Reader:
             if stand_in is not None:
                 return stand_in
         elif node_id in _READER_IDS:
+            varname = _input(node, "varname", self.time)
+            wanted = {"diffuseColor": "UsdPrimvarReader_float3", "opacity": "UsdPrimvarReader_float"}.get(name)
+            if wanted is not None and node_id == wanted and isinstance(varname, str) and varname:
+                # Per-vertex values: the mesh carries them (MeshData.colors), the constant is 1.
+                self.vertex_primvars[name] = varname
+                return (1.0, 1.0, 1.0) if name == "diffuseColor" else 1.0
             self.primvar_inputs.append(name)
         else:
             self.problems.once(
@@ -233,15 +303,9 @@ class _Reader:
                 str(node.GetPath()),
             )
             return None
-        if "<UDIM>" in asset.path:
-            self.problems.warn(
-                f"{where} = @{asset.path}@: UDIM tiled textures are not supported; using the fallback value",
-                str(node.GetPath()),
-                "UDIM textures",
-            )
-            return None
-        file = _resolve(node.GetInput("file"), asset)
-        key = self.texture_files.get(file, where)
+        file_input = node.GetInput("file")
+        udim = UsdShade.UdimUtils.IsUdimIdentifier(asset.path)
+        key = "" if udim else self.texture_files.get(_resolve(file_input, asset), where)
         ref = TextureRef(
             texture=key,
             channel=output if output in ("rgb", "r", "g", "b", "a") else "rgb",
@@ -253,10 +317,28 @@ class _Reader:
             fallback=self._float4(node, "fallback", (0.0, 0.0, 0.0, 1.0)),
         )
         self._coordinates(node, ref)
+        if udim:
+            key = ref.texture = self._udim(ref, name, file_input, asset, where)
         self.textures[name] = ref
         if self.texture_files.failed(key):
             return None
         return average(self.texture_files.world.textures[key], ref, name in COLOR_INPUTS, default)
+
+    def _udim(self, ref: TextureRef, name: str, file_input: Any, asset: Any, where: str) -> str:
+        """The atlas key of UDIM set `asset` (engine/scene/textures.py), its tiles resolved through Ar;
+        `ref`'s uv transform gets the atlas lookup, and a ``repeat`` or ``mirror`` wrap becomes
+        ``clamp`` (beyond the tiles there is nothing to repeat; bilinear filtering at the atlas's edge
+        would blend in the opposite side). Missing tiles read the reader's fallback."""
+        pattern, tiles = _resolve_udim(file_input, asset)
+        color_input = name in COLOR_INPUTS
+        square = needs_square_grid(ref.uv_transform[2])
+        key, grid = self.texture_files.udim(
+            pattern, tiles, where, lambda srgb: _file_value(ref, color_input, srgb), square
+        )
+        if grid is not None:
+            ref.uv_transform = grid.uv_transform(ref.uv_transform)
+            ref.wrap_s, ref.wrap_t = ("clamp" if w in ("repeat", "mirror") else w for w in (ref.wrap_s, ref.wrap_t))
+        return key
 
     def _wrap(self, node: Any, name: str) -> str:
         value = self._choice(node, name, "useMetadata", ("useMetadata", *_WRAPS))
@@ -384,15 +466,49 @@ def _connected_node(node: Any, name: str) -> Any:
     return None
 
 
-def _resolve(file_input: Any, asset: Any) -> Path:
-    """Absolute path of a texture asset: USD's resolved path, else the authored path anchored at the
-    layer that authored it (so a missing file is reported where it was expected)."""
+def _resolve(file_input: Any, asset: Any) -> str:
+    """Resolved path of a texture asset (a file, ``/a/b.usdz[tex.png]`` inside a package, what a
+    resolver names): USD's resolved path, else the authored path anchored at the layer that authored
+    it (so a missing file is reported where it was expected)."""
     if asset.resolvedPath:
-        return Path(asset.resolvedPath)
+        return str(asset.resolvedPath)
+    layer = _authoring_layer(file_input)
+    if layer is not None:
+        return str(layer.ComputeAbsolutePath(asset.path))
+    return str(Path(asset.path).absolute())
+
+
+def _resolve_udim(file_input: Any, asset: Any) -> tuple[str, list[tuple[str, int]]]:
+    """(resolved pattern, [(resolved path, tile number)] of the tiles found) of UDIM asset `asset`
+    (``tex.<UDIM>.png``), each tile anchored at the authoring layer and resolved through Ar by
+    UsdShade.UdimUtils (tiles 1001 to 1100). The pattern is the first tile's resolved path with
+    ``<UDIM>`` put back, else the anchored path: the atlas's key."""
+    layer = _authoring_layer(file_input)
+    if layer is None:
+        return str(Path(asset.path).absolute()), []
+    tiles = [(str(path), int(number)) for path, number in UsdShade.UdimUtils.ResolveUdimTilePaths(asset.path, layer)]
+    pattern = UsdShade.UdimUtils.ResolveUdimPath(asset.path, layer) or layer.ComputeAbsolutePath(asset.path)
+    return str(pattern), tiles
+
+
+def _authoring_layer(file_input: Any) -> Any:
+    """The strongest layer authoring the value of shader input `file_input` (through connections to
+    interface inputs), or None."""
     attrs = file_input.GetValueProducingAttributes() or [file_input.GetAttr()]
     for spec in attrs[0].GetPropertyStack():
-        return Path(spec.layer.ComputeAbsolutePath(asset.path))
-    return Path(asset.path).absolute()
+        return spec.layer
+    return None
+
+
+def _file_value(ref: TextureRef, color_input: bool, srgb_file: bool) -> tuple[float, float, float, float]:
+    """The texel, in the file's encoding, that `ref` reads as its fallback: (fallback - bias) /
+    scale (0 where the scale is), sRGB-encoded (IEC 61966-2-1) where the input decodes the file as
+    sRGB (:func:`average`'s rule)."""
+    raw = [(f - b) / s if s else 0.0 for f, b, s in zip(ref.fallback, ref.bias, ref.scale, strict=True)]
+    if ref.color_space == "sRGB" or (ref.color_space == "auto" and srgb_file and color_input):
+        rgb = (max(0.0, c) for c in raw[:3])
+        raw[:3] = [12.92 * v if v <= 0.0031308 else 1.055 * v ** (1 / 2.4) - 0.055 for v in rgb]
+    return (raw[0], raw[1], raw[2], raw[3])
 
 
 def _numbers(value: Any, length: int) -> list[float] | None:
@@ -430,6 +546,12 @@ def _channel(value: Any, output: str, default: Any) -> Any:
         return tuple((components + [components[-1]] * 3)[:3])
     index = _CHANNELS.get(output, 0)
     return components[index] if index < len(components) else components[0]
+
+
+def _ior(value: float) -> float:
+    """An index of refraction: at least 1 (below is not a physical dielectric; UsdPreviewSurface's
+    ``ior`` range is [1, inf)), non-finite values are rejected before."""
+    return max(1.0, value)
 
 
 def _color(value: Any, upper: float | None = 1.0) -> tuple[float, float, float]:

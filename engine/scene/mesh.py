@@ -65,10 +65,13 @@ def read_mesh(
     problems: Problems,
     uv_set: str | None = None,
     subsets: list[np.ndarray] | None = None,
+    colors: tuple[str | None, str | None] | None = None,
 ) -> MeshRead | None:
     """Triangulated MeshData of UsdGeom.Mesh `mesh` at Usd.TimeCode `time`, or None (with a
     warning) when it has nothing drawable or its data is broken. `uv_set`: the UV primvar the
-    bound material reads. `subsets`: face indices of each GeomSubset with its own material."""
+    bound material reads. `subsets`: face indices of each GeomSubset with its own material.
+    `colors`: (colour primvar, opacity primvar) to read per vertex into MeshData.colors (a float3
+    and a float primvar, any interpolation; an absent one reads as 1)."""
     path = str(mesh.GetPath())
     try:
         points = _array(mesh.GetPointsAttr(), time, 3)
@@ -187,6 +190,22 @@ def read_mesh(
         if values is not None and len(values):
             uvs = per_corner(values, st.GetInterpolation(), st.GetAttr().GetName(), 2)
     tangents = None if uvs is None else tangent_frames(positions, normals, uvs, indices, point_of_corner, faces)
+    vertex_colors: np.ndarray | None = None
+    if colors is not None:
+        vertex_colors = np.ones((len(positions), 4))
+        api = UsdGeom.PrimvarsAPI(mesh.GetPrim())
+        for name, columns in zip(colors, (slice(0, 3), slice(3, 4)), strict=True):
+            primvar = api.GetPrimvar(name) if name else None
+            if not primvar or not primvar.HasAuthoredValue():
+                continue
+            values = primvar.ComputeFlattened(time)
+            if values is None or not len(values):
+                continue
+            width = columns.stop - columns.start
+            found = per_corner(values, primvar.GetInterpolation(), primvar.GetAttr().GetName(), width)
+            if found is not None:
+                vertex_colors[:, columns] = np.clip(found.reshape(len(positions), width), 0.0, None)
+        vertex_colors[:, 3] = np.clip(vertex_colors[:, 3], 0.0, 1.0)
 
     data = weld(MeshData(
         positions=np.ascontiguousarray(positions, dtype=np.float32),
@@ -195,15 +214,16 @@ def read_mesh(
         uvs=None if uvs is None else np.ascontiguousarray(uvs, dtype=np.float32),
         tangents=tangents,
         groups=groups,
+        colors=None if vertex_colors is None else np.ascontiguousarray(vertex_colors, dtype=np.float32),
     ))
     return MeshRead(data, scheme, rest_group)
 
 
 def weld(mesh: MeshData) -> MeshData:
     """`mesh` with the vertices that are bit-identical in every attribute (position, normal, UV,
-    tangent) merged into one, kept in the order of their first appearance; triangles, groups and
+    tangent, colour) merged into one, kept in the order of their first appearance; triangles, groups and
     what is drawn are unchanged."""
-    columns = [mesh.positions, mesh.normals] + [a for a in (mesh.uvs, mesh.tangents) if a is not None]
+    columns = [mesh.positions, mesh.normals] + [a for a in (mesh.uvs, mesh.tangents, mesh.colors) if a is not None]
     table = np.ascontiguousarray(np.concatenate([np.asarray(c, dtype=np.float32) for c in columns], axis=1))
     if not len(table):
         return mesh
@@ -235,6 +255,7 @@ def weld(mesh: MeshData) -> MeshData:
         indices=np.ascontiguousarray(remap[mesh.indices]),
         uvs=kept(mesh.uvs),
         tangents=kept(mesh.tangents),
+        colors=kept(mesh.colors),
         groups=mesh.groups,
         version=mesh.version,
     )

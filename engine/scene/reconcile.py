@@ -17,6 +17,11 @@
 
 Changes below a shading prim (a Material's shader input) re-read that material for every mesh
 bound to it. A change of a layer's stage metadata (upAxis, metersPerUnit) reloads the whole scene.
+
+A saved MaterialX document (.mtlx, read by engine/scene/materialx.py; LoadedScene.documents) re-reads
+the materials made from it, in place (their bakes too), after checking that it still reads (one that
+does not keeps the last good materials, as a broken layer keeps the last good scene); gprims that
+had fallen back to displayColor because the document did not read are converted again.
 """
 
 from __future__ import annotations
@@ -89,11 +94,12 @@ class SceneReloader:
 
     @property
     def files(self) -> list[Path]:
-        """The layer files the scene is made of now (what a watcher should watch)."""
-        return list(self.loaded.layers)
+        """The layer files and MaterialX documents the scene is made of now (what a watcher should
+        watch)."""
+        return list(self.loaded.layers) + [f for f in self.loaded.documents if f not in set(self.loaded.layers)]
 
     def owns(self, path: Path) -> bool:
-        return path in set(self.loaded.layers)
+        return path in set(self.loaded.layers) or path in self.loaded.documents
 
     # -- the reload ---------------------------------------------------------------------------
 
@@ -101,7 +107,15 @@ class SceneReloader:
         """Re-read the changed layer files and reconcile the world (see the module docstring)."""
         start = time.perf_counter()
         result = ReloadResult()
+        documents = [p for p in sorted(changed) if p in self.loaded.documents and p not in set(self.loaded.layers)]
+        if documents:
+            self._reload_documents(documents, result)
+            if result.error is not None:
+                return result
         layers = [p for p in sorted(changed) if p in set(self.loaded.layers)]
+        if not layers:
+            result.seconds = time.perf_counter() - start
+            return result
         for file in layers:
             problem = _parse_problem(file)
             if problem is not None:
@@ -183,9 +197,57 @@ class SceneReloader:
         _keep_identity(world.meshes, meshes)
         changed_materials = _keep_identity(world.materials, materials)
         result.materials = sorted(set(result.materials) & changed_materials | changed_materials)
+        self._merge_documents(converter)
         for problem in converter.problems.items:
             loaded.problems.append(problem)
             log.warning("%s", problem.message)
+
+    def _reload_documents(self, files: list[Path], result: ReloadResult) -> None:
+        """Re-read the materials made from the saved .mtlx `files` (see the module docstring)."""
+        from engine.scene.materialx import parse_problem
+
+        for file in files:
+            refused = parse_problem(file)
+            if refused is not None:
+                result.error = refused
+                log.error("material reload refused, the last good materials stay: %s", refused)
+                return
+        stage, loaded, world = self.loaded.stage, self.loaded, self.world
+        converter = Converter(stage, world, loaded.time_code, loaded.up_axis, loaded.meters_per_unit, Problems(),
+                              loaded.catalog)
+        walker = _Walker(converter)
+        meshes, materials = dict(world.meshes), dict(world.materials)
+        for file in files:
+            use = loaded.documents[file]
+            for key, name in sorted(use.materials.items()):
+                info = converter.mtlx.referenced(key, file, name, key)
+                if info is not None:
+                    world.materials[key] = info.material
+                    converter.materials[key] = info
+            for path in sorted(use.fallbacks):
+                entity, prim = None, stage.GetPrimAtPath(path)
+                while prim and not prim.IsPseudoRoot() and entity is None:  # a prototype's mesh: its instancer
+                    entity = world.entity(str(prim.GetPath()))
+                    if entity is None:
+                        prim = prim.GetParent()
+                if entity is not None:
+                    self._update_prim(prim, entity, walker, result)
+            use.fallbacks = set()
+        _keep_identity(world.meshes, meshes)
+        changed = _keep_identity(world.materials, materials)
+        result.materials = sorted(set(result.materials) | changed)
+        self._merge_documents(converter)
+        for problem in converter.problems.items:
+            loaded.problems.append(problem)
+            log.warning("%s", problem.message)
+        log.info("MaterialX reloaded (%s): %d material(s) changed", ", ".join(f.name for f in files), len(changed))
+
+    def _merge_documents(self, converter: Converter) -> None:
+        """Add what `converter` read from .mtlx documents to LoadedScene.documents."""
+        for file, use in converter.mtlx.uses.items():
+            known = self.loaded.documents.setdefault(file, type(use)())
+            known.materials.update(use.materials)
+            known.fallbacks |= use.fallbacks
 
     def _resync(self, root: Any, walker: _Walker, result: ReloadResult) -> set[str]:
         """Walk the subtree at `root` again: destroy what is gone, spawn what is new, update the rest.

@@ -24,6 +24,7 @@ from engine.components.render import (
     PointInstances,
 )
 from engine.components.scene import ScriptSpec
+from engine.scene.lights import UNUSED_DOME
 from engine.scene.load import DEFAULT_CAMERA, LoadedScene
 from engine.scene.problems import ERROR, Problem
 from engine.world import World
@@ -174,6 +175,8 @@ def build_report(world: World, loaded: LoadedScene) -> SceneReport:
     for entity, environment in world.get_component(Environment):
         what = "textured" if environment.texture else f"colour {tuple(round(c, 3) for c in environment.color)}"
         report.environments.append(f"{world.path_of(entity)} ({what}, intensity {environment.intensity:g})")
+    report.environments += [f"{path} (not used: one DomeLight is drawn)" for path, why in loaded.skipped
+                            if why == UNUSED_DOME]
     for _, spec in world.get_component(ScriptSpec):
         report.scripts.update(spec.ids)
     report.skipped = list(loaded.skipped)

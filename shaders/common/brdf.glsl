@@ -53,21 +53,65 @@ float Fd_Lambert() {
     return 1.0 / PI;
 }
 
+// Visibility of the clear coat lobe: Kelemen & Szirmay-Kalos 2001, "A Microfacet Based Coupled
+// Specular-Matte BRDF Model with Importance Sampling", V = 1 / (4 LoH^2) (Filament's V_Kelemen).
+float V_Kelemen(float LoH) {
+    return 0.25 / max(LoH * LoH, 1e-4);
+}
+
 // A G-buffer surface ready for shading (linear values).
 struct Surface {
     vec3 diffuse_color;        // albedo * (1 - metallic)
     vec3 f0;                   // specular reflectance at normal incidence
     float perceptual_roughness;// clamped to [MIN_PERCEPTUAL_ROUGHNESS, 1]
     float a;                   // GGX alpha = perceptual_roughness^2
+    float clearcoat;           // weight of the clear coat lobe, [0, 1] (0: none)
+    float coat_perceptual_roughness;
+    float coat_a;              // its GGX alpha
 };
 
-Surface make_surface(vec3 albedo, float perceptual_roughness, float metallic) {
+// albedo, roughness, metallic as UsdPreviewSurface's; f0_dielectric: what the non-metal part
+// reflects head-on (RT3; DIELECTRIC_F0 by default); clearcoat and its perceptual roughness.
+Surface make_surface_layers(vec3 albedo, float perceptual_roughness, float metallic, vec3 f0_dielectric,
+                            float clearcoat, float coat_roughness) {
     Surface s;
     s.diffuse_color = albedo * (1.0 - metallic);
-    s.f0 = mix(vec3(DIELECTRIC_F0), albedo, metallic);
+    s.f0 = mix(f0_dielectric, albedo, metallic);
     s.perceptual_roughness = clamp(perceptual_roughness, MIN_PERCEPTUAL_ROUGHNESS, 1.0);
     s.a = s.perceptual_roughness * s.perceptual_roughness;
+    s.clearcoat = clamp(clearcoat, 0.0, 1.0);
+    s.coat_perceptual_roughness = clamp(coat_roughness, MIN_PERCEPTUAL_ROUGHNESS, 1.0);
+    s.coat_a = s.coat_perceptual_roughness * s.coat_perceptual_roughness;
     return s;
+}
+
+Surface make_surface(vec3 albedo, float perceptual_roughness, float metallic) {
+    return make_surface_layers(albedo, perceptual_roughness, metallic, vec3(DIELECTRIC_F0), 0.0, 1.0);
+}
+
+// The clear coat on top of a lobe lit from direction L (representative direction Ls, `widen` the
+// light's angular size over 2, 0 for a point): its own specular, a dielectric lobe of f0
+// DIELECTRIC_F0 with Kelemen visibility (Filament, "Physically Based Rendering in Filament",
+// section 4.9, clear coat model), and in `attenuation` what it lets through to the base, 1 - Fc.
+// Per unit irradiance E, like the base lobes.
+vec3 clear_coat(Surface s, vec3 N, vec3 V, vec3 Ls, float widen, out float attenuation) {
+    attenuation = 1.0;
+    if (s.clearcoat <= 0.0) {
+        return vec3(0.0);
+    }
+    vec3 h = V + Ls;
+    float hh = dot(h, h);
+    vec3 H = hh > 1e-12 ? h * inversesqrt(hh) : N;
+    float NoH = clamp(dot(N, H), 0.0, 1.0);
+    float LoH = clamp(dot(Ls, H), 0.0, 1.0);
+    float Fc = F_Schlick(vec3(DIELECTRIC_F0), LoH).x * s.clearcoat;
+    attenuation = 1.0 - Fc;
+    if (dot(N, Ls) <= 0.0) {
+        return vec3(0.0);
+    }
+    float a = clamp(s.coat_a + widen, s.coat_a, 1.0);
+    float norm = (s.coat_a / a) * (s.coat_a / a);   // Karis 2013, eq. 14, as for the base lobe
+    return vec3(D_GGX(NoH, s.coat_a) * norm * V_Kelemen(LoH) * Fc);
 }
 
 // Radiance reflected towards V from a directional light of illuminance `radiance` (per unit area
@@ -120,5 +164,7 @@ vec3 shade_directional(Surface s, vec3 N, vec3 V, vec3 L, float sin_sigma, vec3 
         float norm = (s.a / a) * (s.a / a);
         specular = D_GGX(NoH, s.a) * norm * V_SmithGGXCorrelated(NoV, NoLs, s.a) * F_Schlick(s.f0, VoH) * compensation;
     }
-    return (diffuse + specular) * radiance * E;
+    float attenuation;
+    vec3 coat = clear_coat(s, N, V, Ls, 0.5 * sin_sigma, attenuation);
+    return ((diffuse + specular) * attenuation + coat) * radiance * E;
 }

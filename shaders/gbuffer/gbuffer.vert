@@ -5,6 +5,7 @@
 //   HAS_UV        1 when the mesh has texture coordinates (in_uv)
 //   HAS_TANGENT   1 when the mesh has tangents (in_tangent, w = handedness)
 //   INSTANCED     1 for an instanced draw: in_instance is the instance -> entity matrix
+//   VERTEX_COLOR  1 when the material reads the mesh's per-vertex colours (in_color: rgb, opacity)
 
 #include "common/transforms.glsl"
 
@@ -19,6 +20,9 @@ in vec4 in_tangent;    // object space, xyz along +u, w = +-1 (bitangent = w * c
 #if INSTANCED
 in mat4 in_instance;   // instance -> entity, one per instance
 #endif
+#if VERTEX_COLOR
+in vec4 in_color;      // linear RGB, opacity
+#endif
 
 uniform mat4 u_model;              // object (instanced: entity) -> world
 uniform mat3 u_normal_matrix;      // inverse-transpose of u_model's upper 3x3 (non-uniform scale)
@@ -29,6 +33,7 @@ out vec3 v_world_position;
 out vec3 v_world_normal;
 out vec2 v_uv;
 out vec4 v_world_tangent;
+out vec4 v_color;
 
 void main() {
 #if INSTANCED
@@ -54,6 +59,11 @@ void main() {
     v_world_tangent = vec4(linear * in_tangent.xyz, in_tangent.w * handedness);
 #else
     v_world_tangent = vec4(0.0);
+#endif
+#if VERTEX_COLOR
+    v_color = in_color;
+#else
+    v_color = vec4(1.0);
 #endif
     gl_Position = u_view_projection * world;
 }

@@ -23,6 +23,10 @@ layout(binding = MAP_ROUGHNESS) uniform sampler2D u_map_roughness;
 layout(binding = MAP_NORMAL) uniform sampler2D u_map_normal;
 layout(binding = MAP_OCCLUSION) uniform sampler2D u_map_occlusion;
 layout(binding = MAP_EMISSIVECOLOR) uniform sampler2D u_map_emissivecolor;
+layout(binding = MAP_OPACITY) uniform sampler2D u_map_opacity;
+layout(binding = MAP_SPECULARCOLOR) uniform sampler2D u_map_specularcolor;
+layout(binding = MAP_CLEARCOAT) uniform sampler2D u_map_clearcoat;
+layout(binding = MAP_CLEARCOATROUGHNESS) uniform sampler2D u_map_clearcoatroughness;
 
 // The texture coordinate of `slot`: its UsdTransform2d applied to the mesh's uv.
 vec2 map_uv(int slot, vec2 uv) {

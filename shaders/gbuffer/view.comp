@@ -10,6 +10,8 @@ layout(local_size_x = LOCAL_SIZE, local_size_y = LOCAL_SIZE) in;
 uniform sampler2D u_albedo_roughness;   // RT0
 uniform sampler2D u_normal_metallic;    // RT1
 uniform sampler2D u_emissive;           // RT2: emissive rgb, material occlusion
+uniform sampler2D u_specular;           // RT3: dielectric f0 rgb, clearcoat weight
+uniform sampler2D u_coat;               // RT4: clearcoat roughness
 uniform sampler2D u_depth;              // depth buffer, 0..1, 1 = nothing drawn
 layout(rgba16f, binding = 0) writeonly uniform image2D u_hdr;
 
@@ -33,6 +35,10 @@ void main() {
     vec3 color = vec3(depth);
 #elif VIEW == VIEW_OCCLUSION
     vec3 color = sky ? vec3(0.0) : vec3(texelFetch(u_emissive, pixel, 0).a);
+#elif VIEW == VIEW_F0
+    vec3 color = texelFetch(u_specular, pixel, 0).rgb;
+#elif VIEW == VIEW_CLEARCOAT
+    vec3 color = vec3(texelFetch(u_specular, pixel, 0).a, texelFetch(u_coat, pixel, 0).r, 0.0);
 #else
 #error "unknown VIEW"
 #endif

@@ -330,7 +330,10 @@ vec3 shade_local(Surface s, vec3 N, vec3 V, vec3 P, LocalLight light, vec3 compe
         // the lobe's magnitude and Fresnel toward the representative point (measured closer than
         // the table's Fresnel average for dielectrics: tools/light_error.py).
         float I = polygon_form_factor(transformed(ls.poly, ltc.Minv), vec3(0.0, 0.0, 1.0)) / PI;
-        return diffuse * emitted * ls.E + I * ltc.magnitude * F * compensation * light.extra.x * emitted;
+        float through;
+        vec3 coat = clear_coat(s, N, V, ls.L, ls.radius / (2.0 * ls.dist), through) * light.extra.x;
+        return ((diffuse * ls.E + I * ltc.magnitude * F * compensation * light.extra.x) * through + coat * ls.E)
+               * emitted;
     }
 #endif
     if (NoL > 0.0) {
@@ -341,5 +344,7 @@ vec3 shade_local(Surface s, vec3 N, vec3 V, vec3 P, LocalLight light, vec3 compe
         specular = D_GGX(NoH, s.a) * norm * V_SmithGGXCorrelated(NoV, NoL, s.a) * F * compensation
                    * light.extra.x;
     }
-    return (diffuse + specular) * emitted * ls.E;
+    float through;
+    vec3 coat = clear_coat(s, N, V, ls.L, ls.radius / (2.0 * ls.dist), through) * light.extra.x;
+    return ((diffuse + specular) * through + coat) * emitted * ls.E;
 }

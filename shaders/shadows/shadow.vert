@@ -1,22 +1,38 @@
 #version 430 core
-// Shadow pass, vertex stage: object space -> the light's clip space of one cascade (depth only).
+// Shadow pass, vertex stage: object space -> the light's clip space of one map (depth only).
 //
-// Defines (from engine/render/shadows.py):
+// Defines (from engine/render/shadows.py draw_depth):
 //   INSTANCED   1 for an instanced draw: in_instance is the instance -> entity matrix
+//   ALPHA_TEST  1 for a cut-out material: the fragment stage reads its opacity at in_uv
+//   HAS_UV      1 when the mesh has texture coordinates (with ALPHA_TEST)
 
 in vec3 in_position;   // object space, metres
+#if ALPHA_TEST && HAS_UV
+in vec2 in_uv;
+#endif
 #if INSTANCED
 in mat4 in_instance;   // instance -> entity
 #endif
 
 uniform mat4 u_model;              // object (instanced: entity) -> world
-uniform mat4 u_light_projection;   // world -> the cascade's clip space (orthographic)
+uniform mat4 u_light_projection;   // world -> the map's clip space
+
+#if ALPHA_TEST
+out vec2 v_uv;
+#endif
 
 void main() {
 #if INSTANCED
     vec4 world = u_model * (in_instance * vec4(in_position, 1.0));
 #else
     vec4 world = u_model * vec4(in_position, 1.0);
+#endif
+#if ALPHA_TEST
+#if HAS_UV
+    v_uv = in_uv;
+#else
+    v_uv = vec2(0.0);
+#endif
 #endif
     gl_Position = u_light_projection * world;
 }
