@@ -6,7 +6,12 @@ is ``tests/goldens/NAME.png``. Keep frames tiny: llvmpipe renders them on the CP
 * ``sphere_on_plane``: a ball on a floor under a sun and the default uniform sky, every effect on;
 * ``shaderballs_<view>``: the demo scene (scenes/shaderballs.usda, issue 3's) in the lit view and
   two debug views, one of the G-buffer (``normal``) and one image-based term (``ibl-specular``);
-  its IBL maps at a small size (the look is the same, the precompute a tenth).
+  its IBL maps at a small size (the look is the same, the precompute a tenth);
+* ``chess_set``: the USD Working Group's OpenChessSet (../shared/usd-wg), all MaterialX, from a
+  camera among the pawns: marble and brass textures, glass pawn tops refracting what is behind;
+* ``mcusd_cutouts``: McUsd (../shared/usd-wg), its fern and sunflower alpha-tested
+  (opacityThreshold) with their cut-out shadows, the stained glass blended, its sun given an
+  intensity (the file leaves UsdLux's 50,000 lux fallback).
 """
 
 from __future__ import annotations
@@ -75,19 +80,83 @@ def shaderballs(view: str) -> Callable[[], World]:
     return build
 
 
+#: The USD Working Group's assets, beside the repository.
+USD_WG = Path(__file__).resolve().parents[2] / "shared" / "usd-wg" / "full_assets"
+CHESS = USD_WG / "OpenChessSet" / "chess_set.usda"
+MCUSD = USD_WG / "McUsd" / "McUsd.usda"
+
+
+def _over(asset: Path, text: str) -> World:
+    """A World loaded from a layer that sublayers `asset` and adds `text` (written to a temporary
+    folder, removed once loaded)."""
+    import tempfile
+
+    from engine.scene.load import load_scene
+
+    with tempfile.TemporaryDirectory() as folder:
+        layer = Path(folder) / "golden.usda"
+        header = f'#usda 1.0\n(\n    subLayers = [@{asset}@]\n    metersPerUnit = 1\n    upAxis = "Y"\n)\n'
+        layer.write_text(header + text)
+        world = World(asset.stem)
+        load_scene(layer, world)
+    camera = world.active_camera
+    assert camera is not None
+    ibl = world.try_component(camera, IBL)
+    if ibl is not None:
+        ibl.specular_size, ibl.specular_levels, ibl.specular_samples = 64, 5, 32
+    return world
+
+
+def chess_set() -> World:
+    """The OpenChessSet from among the pawns (its own scene has no camera)."""
+    return _over(CHESS, """
+def Camera "GoldenCamera"
+{
+    float focalLength = 35
+    float2 clippingRange = (0.01, 100)
+    double3 xformOp:translate = (0, 0.1, 0.42)
+    float3 xformOp:rotateXYZ = (-12, 0, 0)
+    uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]
+}
+""")
+
+
+def mcusd_cutouts() -> World:
+    """McUsd through its own camera, its sun at an intensity of 3 and its sky at 0.3."""
+    return _over(MCUSD, """
+over "McUsd"
+{
+    over "Lights"
+    {
+        over "Sun"
+        {
+            float inputs:intensity = 3
+        }
+        over "DomeLight"
+        {
+            float inputs:intensity = 0.3
+        }
+    }
+}
+""")
+
+
 SCENES: dict[str, Callable[[], World]] = {
     "sphere_on_plane": sphere_on_plane,
     **{f"shaderballs_{view.replace('-', '_')}": shaderballs(view) for view in SHADERBALL_VIEWS},
+    "chess_set": chess_set,
+    "mcusd_cutouts": mcusd_cutouts,
 }
 
 
 def size_of(name: str) -> tuple[int, int]:
-    return SHADERBALLS_SIZE if name.startswith("shaderballs") else SIZE
+    return SHADERBALLS_SIZE if name.startswith(("shaderballs", "chess", "mcusd")) else SIZE
 
 
 def needs(name: str) -> Path | None:
     """The file scene `name` needs, when it needs one."""
-    return SHADERBALLS if name.startswith("shaderballs") else None
+    found = {"chess_set": CHESS, "mcusd_cutouts": MCUSD}.get(name)
+    return found if found is not None else (SHADERBALLS if name.startswith("shaderballs") else None)
 
 
 def render_scene(ctx: moderngl.Context, name: str) -> np.ndarray:

@@ -33,7 +33,8 @@ OUTLIER_FRACTION = 0.005
 def test_golden(gl_ctx: moderngl.Context, name: str, tmp_path: Path) -> None:
     needed = needs(name)
     if needed is not None and not needed.exists():
-        pytest.skip(f"{needed} is not there (scenes/shaderballs.usda comes with tools/make_shaderballs.py)")
+        pytest.skip(f"{needed} is not there (scenes/shaderballs.usda comes with tools/make_shaderballs.py; the "
+                    "USD Working Group's assets live beside the repository, in ../shared/usd-wg)")
     path = golden_path(name)
     assert path.exists(), f"no golden {path}: run `python tools/make_goldens.py {name}`"
     expected = np.asarray(Image.open(path).convert("RGB"), dtype=np.int16)
