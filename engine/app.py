@@ -5,14 +5,18 @@ The frame, top to bottom (DESIGN.md "The frame"):
 0. Hot reload      - changed files that have been quiet for the debounce interval go to their
                      handlers (shaders rebuilt, scene reconciled, scripts re-imported), when the App
                      has a HotReload (the player does; a headless render does not).
-1. TransformSystem - world matrices of what changed since the last frame (dirty subtrees only).
-2. ScriptSystem    - on_start for scripts new this frame, then update(dt) for all, then the
+1. AnimationSystem - the play head (``World.timeline``) advances, and the stage's time-varying
+                     values are sampled there (engine/systems/animation.py): a still scene's frame
+                     reads nothing.
+2. TransformSystem - world matrices of what changed since the last frame (dirty subtrees only).
+3. ScriptSystem    - on_start for scripts new this frame, then update(dt) for all, then the
                      entities scripts destroyed with Script.destroy() go.
-3. TransformSystem - again, for what the scripts moved, so nothing is drawn a frame late; it costs
+4. TransformSystem - again, for what the scripts moved, so nothing is drawn a frame late; it costs
                      one flag test when no script moved anything.
-4. RenderSystem    - draws the active camera's view (absent in an App without a renderer).
+5. RenderSystem    - draws the active camera's view (absent in an App without a renderer).
 
-The seed's order is 1, 2, 4; step 3 is the flush that keeps a script's move in its own frame.
+The seed's order is 2, 3, 5; step 1 comes first so that scripts see this frame's animated pose,
+step 4 is the flush that keeps a script's move in its own frame.
 After the frame, ``App.input`` (what the player filled from the window since the last frame; empty
 when headless) forgets its per-frame part: keys pressed and released, mouse delta, scroll.
 """
@@ -24,12 +28,14 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Protocol
 
 from engine.input import Input
+from engine.systems.animation import AnimationSystem
 from engine.systems.script import ScriptSystem
 from engine.systems.transform import TransformSystem
 from engine.world import World
 
 if TYPE_CHECKING:
     from engine.hotreload import HotReload
+    from engine.scene.animation import Animator
 
 
 class System(Protocol):
@@ -38,12 +44,14 @@ class System(Protocol):
 
 class App:
     """Owns a World and steps its systems. `render` is the RenderSystem, or None for headless logic.
-    `input` is the keyboard and mouse state scripts read (engine/input.py)."""
+    `input` is the keyboard and mouse state scripts read (engine/input.py). `animator` samples
+    the scene's time-varying values (engine/scene/animation.py; None: the timeline still moves)."""
 
     def __init__(self, world: World | None = None, render: System | None = None,
-                 reload: HotReload | None = None) -> None:
+                 reload: HotReload | None = None, animator: Animator | None = None) -> None:
         self.world = world if world is not None else World()
         self.input = Input()
+        self.animation = AnimationSystem(animator)
         self.transforms = TransformSystem()
         self.scripts = ScriptSystem(self.input)
         self.render = render
@@ -58,6 +66,7 @@ class App:
     def stages(self) -> list[tuple[str, System]]:
         """(name, system) in the order a frame runs them (TransformSystem runs twice, see above)."""
         order: list[tuple[str, System]] = [
+            ("animation", self.animation),
             ("transforms", self.transforms),
             ("scripts", self.scripts),
             ("flush", self.transforms),

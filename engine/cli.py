@@ -1,17 +1,20 @@
 """`speculum`: the command line.
 
-    speculum render [SCENE] [-o OUT] [--size WxH] [--camera PRIM] [--frames N] [--view NAME]
-                    [--set NAME.FIELD=VALUE ...] [--trust]
+    speculum render [SCENE] [-o OUT] [--size WxH] [--camera PRIM] [--time CODE] [--frames N] [--fps FPS]
+                    [--view NAME] [--set NAME.FIELD=VALUE ...] [--trust]
     speculum check [SCENE] [--trust]
     speculum scripts [SCENE] [--trust]
     speculum play [SCENE] [--size WxH] [--fullscreen] [--no-vsync] [--frames N] [--screenshot PATH]
-                  [--camera PRIM] [--view NAME] [--set NAME.FIELD=VALUE ...] [--trust] [--no-watch]
+                  [--camera PRIM] [--time CODE] [--view NAME] [--set NAME.FIELD=VALUE ...] [--trust] [--no-watch]
 
 SCENE defaults to the built-in demo scene (for `scripts`: none, only the available scripts are
 listed). OUT's suffix picks the output: .png is tonemapped 8-bit sRGB; .exr and .npy hold the linear
 HDR radiance before exposure and tonemapping (row 0 at the top). A render runs whole frames, scripts
 included, so a scene looks the same in the player and here. `--trust` lets the scripts in the
 scene's own `scripts/` folder run for this command (docs/scripts.md; trust is not a sandbox).
+Animated scenes: `render --time CODE` renders at that USD time code (default: the stage's
+startTimeCode), `--frames N` runs N frames from there, the play head advancing timeCodesPerSecond /
+FPS codes a frame; `play` plays the stage's range and loops.
 
 Exit status: 0 done (warnings allowed); 1 the scene loaded with errors (`check`), or the render or
 the write failed; 2 bad arguments, or a scene that cannot be opened. Bad input never ends in a
@@ -22,6 +25,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import signal
 import sys
 import time
@@ -36,7 +40,7 @@ from engine.render.gpu import GpuUnavailableError
 from engine.render.renderer import RenderSizeError, check_size
 from engine.render.shaders import ShaderError
 from engine.scene.usd_text import printable
-from engine.session import SessionError, apply_camera_overrides, open_scene
+from engine.session import SessionError, apply_camera_overrides, open_scene, start_animation
 
 if TYPE_CHECKING:
     from engine.scene.load import LoadedScene
@@ -77,6 +81,29 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
+def _time_code(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--time {text!r}: expected a time code (a number, e.g. 12 or 12.5)") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"--time {text!r}: the time code must be finite")
+    return value
+
+
+def _fps(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--fps {text!r}: expected frames per second (a number, e.g. 24)") from None
+    if not (math.isfinite(value) and 0 < value <= 10_000):
+        raise argparse.ArgumentTypeError(f"--fps {text!r}: must be in (0, 10000]")
+    return value
+
+
+_TIME_HELP = "USD time code to start at (default: the stage's startTimeCode)"
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="speculum", description="USD scenes, lit by a deferred PBR renderer.")
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
@@ -88,7 +115,12 @@ def _parser() -> argparse.ArgumentParser:
                         help="output file: .png (sRGB 8-bit), .exr or .npy (linear HDR); default render.png")
     render.add_argument("--size", type=_size, default=(1280, 720), help="WIDTHxHEIGHT, default 1280x720")
     render.add_argument("--camera", metavar="PRIM", help="camera prim path (default: the scene's first camera)")
-    render.add_argument("--frames", type=int, default=1, help="frames to run; the last is written (default 1)")
+    render.add_argument("--frames", type=int, default=1,
+                        help="frames to run from --time, each --fps apart; the last is written (default 1)")
+    render.add_argument("--time", type=_time_code, metavar="CODE", help=_TIME_HELP)
+    render.add_argument("--fps", type=_fps, default=24.0,
+                        help="frame rate of --frames: the play head advances timeCodesPerSecond / FPS codes "
+                             "a frame (default 24)")
     render.add_argument("--view", metavar="NAME", help="debug view (lighting.view): lit, albedo, normal, ...")
     render.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME.FIELD=VALUE",
                         help="override a camera setting, e.g. lighting.ambient=0 (repeatable)")
@@ -109,6 +141,8 @@ def _parser() -> argparse.ArgumentParser:
     play.add_argument("--frames", type=int, help="quit after N frames (for automation)")
     play.add_argument("--screenshot", type=Path, metavar="PATH", help="write the last frame as PNG on exit")
     play.add_argument("--camera", metavar="PRIM", help="camera prim path (default: the scene's first camera)")
+    play.add_argument("--time", type=_time_code, metavar="CODE",
+                      help=_TIME_HELP + "; the range plays and loops (space pauses, left/right step)")
     play.add_argument("--view", metavar="NAME", help="debug view to start in (V cycles them)")
     play.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME.FIELD=VALUE",
                       help="override a camera setting, e.g. lighting.ambient=0 (repeatable)")
@@ -234,6 +268,7 @@ def _play(args: argparse.Namespace) -> int:
         scene=args.scene, size=args.size, fullscreen=args.fullscreen, vsync=args.vsync, frames=args.frames,
         screenshot=args.screenshot, camera=args.camera, overrides=args.overrides, view=args.view,
         trust=args.trust, watch=args.watch, shaders=_shaders(args.shaders), continuous=args.continuous,
+        time=args.time,
     )
     try:
         return play(options)
@@ -258,6 +293,7 @@ def _render(args: argparse.Namespace) -> int:
     shaders = _shaders(args.shaders)
     world, loaded = _open_scene(args.scene, args.camera, trust=args.trust)
     _camera_overrides(world, args.overrides, args.view)
+    animator = start_animation(world, loaded, args.time)
     try:
         ctx = create_context()
     except GpuUnavailableError as error:
@@ -268,10 +304,10 @@ def _render(args: argparse.Namespace) -> int:
         raise CliError(f"--size {args.size[0]}x{args.size[1]}: {error}") from None
     library = ShaderLibrary(ctx, root=shaders) if shaders is not None else None
     renderer = Renderer(ctx, size=args.size, shaders=library)
-    app = App(world, render=RenderSystem(renderer))
+    app = App(world, render=RenderSystem(renderer), animator=animator)
     try:
         t0 = time.perf_counter()
-        app.run(args.frames)
+        app.run(args.frames, dt=1.0 / args.fps)
         elapsed = time.perf_counter() - t0
         if out.suffix.lower() in imageio.LINEAR_SUFFIXES:
             imageio.write_linear(out, renderer.read_hdr())
@@ -285,7 +321,9 @@ def _render(args: argparse.Namespace) -> int:
         if library is not None:
             library.release()
         ctx.release()
-    log.info("%s: %d frame(s) at %dx%d in %.2f s -> %s", loaded.root_layer, args.frames, *args.size, elapsed, out)
+    at = f" at time code {world.timeline.time:g}" if world.timeline.animated or args.time is not None else ""
+    log.info("%s: %d frame(s) at %dx%d in %.2f s%s -> %s", loaded.root_layer, args.frames, *args.size, elapsed, at,
+             out)
     return 0
 
 

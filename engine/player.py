@@ -13,8 +13,10 @@ of after the frame in flight. ``--continuous`` (or ``--frames N``, for automatio
 
 Keys (besides the camera's): F1 SSAO, F2 SSR, F3 shadows (each toggles its settings component on
 the camera, where the renderer has that pass), V / shift+V cycle the debug views, F12 screenshot
-(a PNG next to the scene), Esc quits. The window title shows the frame time and each system's share;
-on exit a summary of frame times is logged.
+(a PNG next to the scene), Esc quits. An animated scene plays its time-code range and loops: space
+pauses and resumes, left and right step a time code back and forth (and pause); while it plays the
+frames are drawn continuously. The window title shows the time code (when the scene animates), the
+frame time and each system's share; on exit a summary of frame times is logged.
 """
 
 from __future__ import annotations
@@ -86,6 +88,8 @@ class PlayOptions:
     """Shader folder to compile (and hot-reload) instead of the shipped one."""
     continuous: bool = False
     """Draw every frame, even when nothing changed (default: on demand, see the module docstring)."""
+    time: float | None = None
+    """The time code to start at (default: the stage's startTimeCode)."""
 
 
 class Window:
@@ -242,7 +246,7 @@ class Player:
 
     def __init__(self, options: PlayOptions, window: Window | HeadlessWindow | None = None) -> None:
         from engine.hotreload import HotReload
-        from engine.session import apply_camera_overrides, open_scene
+        from engine.session import apply_camera_overrides, open_scene, start_animation
 
         self.options = options
         self.window = window if window is not None else Window(
@@ -251,6 +255,7 @@ class Player:
             self.ctx = self.window.context()
             world, self.loaded = open_scene(options.scene, options.camera, trust=options.trust)
             apply_camera_overrides(world, options.overrides, options.view)
+            animator = start_animation(world, self.loaded, options.time, loop=True)
         except Exception:
             self.window.destroy()
             raise
@@ -259,7 +264,8 @@ class Player:
         self.renderer = Renderer(self.ctx, size=self.window.framebuffer_size, shaders=library)
         self.renderer.profile = True  # GPU time per pass (GL timer queries) for the title and summary
         self.reload = HotReload()
-        self.app = App(world, render=RenderSystem(self.renderer), reload=self.reload if options.watch else None)
+        self.app = App(world, render=RenderSystem(self.renderer), reload=self.reload if options.watch else None,
+                       animator=animator)
         self.window.input = self.app.input  # the window's events now feed what the scripts read
         self._attach_fly_camera()
         self._present_fbo = self.ctx.framebuffer(color_attachments=[self.renderer.output])
@@ -272,6 +278,7 @@ class Player:
         #: Frames still to draw before waiting (on demand).
         self._settle = self._settle_frames()
         self._waiting = False
+        self._titled_at: float | None = None
         #: How many times the loop waited instead of drawing (on demand).
         self.waits = 0
         if options.watch:
@@ -329,7 +336,7 @@ class Player:
         """One turn of the loop (what :meth:`run` repeats): a frame, or -- drawing on demand, with
         nothing changed -- a wait for input or a file change, then a frame if one came. Returns
         whether a frame was drawn."""
-        if self.on_demand and self._settle <= 0 and not self.app.scripts.animating():
+        if self.on_demand and self._settle <= 0 and not self.app.scripts.animating() and not self._playing():
             due = self.reload.watcher.due() if self.options.watch else None
             timeout = IDLE_TIMEOUT if due is None else min(IDLE_TIMEOUT, due)
             if timeout > 0:
@@ -346,6 +353,11 @@ class Player:
         self._waiting = False
         self.frame()
         return True
+
+    def _playing(self) -> bool:
+        """Whether the scene's animation is playing (frames must follow one another)."""
+        timeline = self.app.world.timeline
+        return timeline.animated and timeline.playing
 
     def _settle_frames(self) -> int:
         """Frames to draw after a change before waiting: SETTLE_FRAMES, or as many as the camera's
@@ -380,8 +392,10 @@ class Player:
         self._present()
         self.window.swap()
         self.frame_times.append(time.perf_counter() - now)
-        if len(self.frame_times) % 15 == 0:
+        timeline = self.app.world.timeline
+        if len(self.frame_times) % 15 == 0 or (not timeline.playing and timeline.time != self._titled_at):
             self.window.set_title(self._title())
+            self._titled_at = timeline.time
 
     def _present(self) -> None:
         """Blit the renderer's sRGB output into the window (same size: _follow_window_size ran)."""
@@ -413,6 +427,14 @@ class Player:
                 self.toggle(name)
         if keys.key_down("v"):
             self.cycle_view(-1 if keys.key("left_shift") or keys.key("right_shift") else 1)
+        timeline = self.app.world.timeline
+        if keys.key_down("space"):
+            timeline.playing = not timeline.playing
+            log.info("%s at time code %g", "playing" if timeline.playing else "paused", timeline.time)
+        for key, frames in (("left", -1), ("right", 1)):
+            if keys.key_down(key):
+                timeline.playing = False
+                timeline.step(frames)
 
     def toggle(self, name: str) -> bool | None:
         """Switch effect `name` off or back on for the camera (its settings' ``enabled``; a camera
@@ -467,6 +489,12 @@ class Player:
         frame_ms = 1e3 * statistics.median(recent)
         passes = [f"{name} {1e3 * statistics.median(v[-15:]):.1f}" for name, v in self.pass_times.items()]
         title = f"Speculum - {self.scene_path.name} - {frame_ms:.1f} ms/frame - GPU {', '.join(passes)} ms"
+        timeline = self.app.world.timeline
+        if timeline.animated:
+            state = "" if timeline.playing else " (paused)"
+            title = (f"Speculum - {self.scene_path.name} - time {timeline.time:.2f} of "
+                     f"{timeline.start:g}..{timeline.end:g}{state} - {frame_ms:.1f} ms/frame - GPU "
+                     f"{', '.join(passes)} ms")
         errors = self.renderer.shaders.errors()
         if errors:  # the previous program keeps running; say why the edit is not showing
             title = f"SHADER ERROR {errors[0].splitlines()[0]} - {title}"

@@ -1,4 +1,5 @@
-"""Opening a scene the way every command does: load it, attach its scripts, apply --set / --view.
+"""Opening a scene the way every command does: load it, attach its scripts, apply --set / --view,
+start its timeline.
 
 `speculum render`, `check`, `scripts` and `play` all start here, so a scene behaves the same in each.
 """
@@ -14,6 +15,7 @@ from engine import resources
 from engine.settings import Catalog, SettingError, default_catalog
 
 if TYPE_CHECKING:
+    from engine.scene.animation import Animator
     from engine.scene.load import LoadedScene
     from engine.world import World
 
@@ -76,3 +78,18 @@ def apply_camera_overrides(
                 setattr(present[cls], f.name, getattr(settings, f.name))
         else:
             world.add_component(camera, settings)
+
+
+def start_animation(world: World, loaded: LoadedScene, time: float | None = None, *, loop: bool = False) -> Animator:
+    """Set ``world.timeline`` to the stage's range and rate with the play head at `time` (default:
+    the start) and return the Animator that samples the scene's time-varying values there
+    (engine/scene/animation.py; App(animator=...) runs it each frame)."""
+    from engine.scene.animation import Animator, stage_range
+
+    start, end, rate = stage_range(loaded.stage)
+    timeline = world.timeline
+    timeline.start, timeline.end, timeline.rate, timeline.loop = start, end, rate, loop
+    timeline.seek(start if time is None else time)
+    animator = Animator(world, loaded)
+    timeline.animated = animator.animated
+    return animator

@@ -18,6 +18,7 @@ import esper
 from engine.components.render import DEFAULT_MATERIAL, Material, MeshData, TextureData
 from engine.components.scene import Prim
 from engine.components.transform import QuatLike, Transform, TransformStore, Vec3Like
+from engine.timeline import Timeline
 
 log = logging.getLogger(__name__)
 
@@ -47,6 +48,11 @@ class World:
         self.time = 0.0
         #: Frames stepped so far.
         self.frame = 0
+        #: The play head over the scene's time codes (engine/timeline.py; the AnimationSystem moves it).
+        self.timeline = Timeline()
+        #: Bumped by each hot reload of the scene's files (the AnimationSystem then looks again for
+        #: what is animated).
+        self.scene_revision = 0
         self._closed = False
         # Called with each entity about to be destroyed (ScriptSystem runs on_destroy from here).
         self.destroy_hooks: list[Any] = []

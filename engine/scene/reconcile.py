@@ -158,6 +158,7 @@ class SceneReloader:
         info = {p for _, i in notices for p in i}
         self._apply(resynced, info, result)
         self.loaded.layers = _layer_files(stage)
+        self.world.scene_revision += 1  # the AnimationSystem samples the play head again
         result.seconds = time.perf_counter() - start
         log.info(
             "scene reloaded in %.0f ms: %d updated, %d added, %d removed, %d material(s)",

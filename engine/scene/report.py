@@ -58,7 +58,11 @@ class SceneReport:
     lights: Counter[str] = field(default_factory=Counter)
     default_rig: bool = False
     environments: list[str] = field(default_factory=list)
+    #: What is time-varying (engine/scene/animation.py AnimationSummary.text()).
+    animation: str = "nothing time-varying"
     scripts: Counter[str] = field(default_factory=Counter)
+    #: (scheme, level) -> how many distinct subdivision meshes were refined so (level 0: drawn as the cage)
+    subdivision: Counter[tuple[str, int]] = field(default_factory=Counter)
     skipped: list[tuple[str, str]] = field(default_factory=list)
     problems: list[Problem] = field(default_factory=list)
 
@@ -100,6 +104,7 @@ class SceneReport:
             + (f" ({', '.join(f'{self.lights[kind]} {kind}' for kind in LIGHT_KINDS if self.lights[kind])})"
                if self.lights else ""),
             f"environment: {', '.join(self.environments) or 'none'}",
+            f"animation: {self.animation}",
         ]
         if self.default_rig:
             lines.append(
@@ -110,6 +115,10 @@ class SceneReport:
         lines += [
             f"scripts: {scripts}",
         ]
+        if self.subdivision:
+            kinds = ", ".join(f"{count} {scheme} level {level}"
+                              for (scheme, level), count in sorted(self.subdivision.items()))
+            lines.append(f"subdivision: {sum(self.subdivision.values())} meshes ({kinds})")
         if self.skipped:
             reasons: dict[str, list[str]] = {}
             for path, why in self.skipped:
@@ -142,7 +151,10 @@ def _some(items: list[str]) -> str:
 
 def build_report(world: World, loaded: LoadedScene) -> SceneReport:
     """The SceneReport of `world` just after `loaded` filled it."""
+    from engine.scene.animation import Animator
+
     report = SceneReport(scene=loaded.root_layer, entities=len(world))
+    report.animation = Animator(world, loaded).summary.text()
     used: set[str] = set()
     for _, renderer in world.get_component(MeshRenderer):
         report.mesh_renderers += 1

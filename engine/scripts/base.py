@@ -160,6 +160,13 @@ class Script:
         return self._world().time
 
     @property
+    def time_code(self) -> float:
+        """The USD time code this frame's animated values were sampled at (``World.timeline``).
+        A script drives the play head through ``self.world.timeline``: ``seek(code)``,
+        ``step(frames)``, ``playing = False``; what it sets is sampled at the start of the next frame."""
+        return self._world().timeline.time
+
+    @property
     def frame(self) -> int:
         """Frames run before this one."""
         return self._world().frame
