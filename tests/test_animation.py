@@ -420,3 +420,37 @@ def test_a_reload_of_the_animated_layer_keeps_the_play_head(animated: Path) -> N
     app.step(1 / 24)
     assert world.timeline.time == 24.0
     np.testing.assert_allclose(_translation(world, "/World/Box"), (0, 1.0, 0), atol=1e-6)  # the new curve, at 24
+
+
+def test_an_animated_texture_file_swaps_the_image(tmp_path: Path) -> None:
+    from PIL import Image
+
+    for name, rgb in (("red", (255, 0, 0)), ("green", (0, 255, 0))):
+        Image.new("RGB", (4, 4), rgb).save(tmp_path / f"{name}.png")
+    stage = Usd.Stage.CreateNew(str(tmp_path / "flip.usda"))
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    stage.SetStartTimeCode(0)
+    stage.SetEndTimeCode(24)
+    cube = UsdGeom.Cube.Define(stage, "/Card")
+    material = UsdShade.Material.Define(stage, "/Looks/Flip")
+    surface = UsdShade.Shader.Define(stage, "/Looks/Flip/Surface")
+    surface.CreateIdAttr("UsdPreviewSurface")
+    texture = UsdShade.Shader.Define(stage, "/Looks/Flip/Image")
+    texture.CreateIdAttr("UsdUVTexture")
+    file = texture.CreateInput("file", Sdf.ValueTypeNames.Asset)
+    file.Set(Sdf.AssetPath("red.png"), 0)
+    file.Set(Sdf.AssetPath("green.png"), 12)
+    surface.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
+        texture.ConnectableAPI(), "rgb")
+    material.CreateSurfaceOutput().ConnectToSource(surface.ConnectableAPI(), "surface")
+    UsdShade.MaterialBindingAPI.Apply(cube.GetPrim()).Bind(material)
+    stage.GetRootLayer().Save()
+    world, app = _opened(tmp_path / "flip.usda", at=0)
+    app.step(1 / 24)
+    card = world.materials["/Looks/Flip"]
+    assert Path(card.textures["diffuseColor"].texture).name == "red.png"
+    world.timeline.seek(12)
+    app.step(1 / 24)
+    assert world.materials["/Looks/Flip"] is card  # updated in place
+    assert Path(card.textures["diffuseColor"].texture).name == "green.png"
+    assert world.textures[card.textures["diffuseColor"].texture].pixels[0, 0, 1] > 0.9
