@@ -2,7 +2,8 @@
 
     speculum render [SCENE] [-o OUT] [--size WxH] [--camera PRIM] [--time CODE] [--frames N] [--fps FPS]
                     [--view NAME] [--set NAME.FIELD=VALUE ...] [--trust]
-    speculum check [SCENE] [--trust]
+    speculum check [SCENE ...] [--json] [--trust]
+    speculum --version
     speculum scripts [SCENE] [--trust]
     speculum play [SCENE] [--size WxH] [--fullscreen] [--no-vsync] [--frames N] [--screenshot PATH]
                   [--camera PRIM] [--time CODE] [--view NAME] [--set NAME.FIELD=VALUE ...] [--trust] [--no-watch]
@@ -26,12 +27,13 @@ from __future__ import annotations
 import argparse
 import logging
 import math
+import os
 import signal
 import sys
 import time
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import moderngl
 
@@ -104,9 +106,19 @@ def _fps(text: str) -> float:
 _TIME_HELP = "USD time code to start at (default: the stage's startTimeCode)"
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("speculum")
+    except PackageNotFoundError:  # a checkout on sys.path, not installed
+        return "unknown (not installed)"
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="speculum", description="USD scenes, lit by a deferred PBR renderer.")
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
+    parser.add_argument("--version", action="version", version=f"speculum {_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     render = sub.add_parser("render", help="render a scene headless to an image")
@@ -127,8 +139,12 @@ def _parser() -> argparse.ArgumentParser:
     render.add_argument("--trust", action="store_true", help=_TRUST_HELP)
     render.add_argument("--shaders", type=Path, metavar="DIR", help=_SHADERS_HELP)
 
-    check = sub.add_parser("check", help="load a scene and report what the engine makes of it")
-    check.add_argument("scene", nargs="?", type=Path, help="USD file (default: the built-in demo scene)")
+    check = sub.add_parser("check", help="load scenes and report what the engine makes of them")
+    check.add_argument("scenes", nargs="*", type=Path, metavar="SCENE",
+                       help="USD files or folders (their .usd/.usda/.usdc/.usdz files, recursively); "
+                            "default: the built-in demo scene")
+    check.add_argument("--json", action="store_true",
+                       help="write the report as JSON (docs/check-json.md) instead of text")
     check.add_argument("--camera", metavar="PRIM")
     check.add_argument("--trust", action="store_true", help=_TRUST_HELP)
 
@@ -212,6 +228,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         _say(args.command, "interrupted")
         return 130
+    except BrokenPipeError:  # the reader went away (`speculum check --json | head`): stop quietly
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return FAILED
     except Exception as error:  # not the input's fault: a bug, reported as one
         import traceback
 
@@ -327,7 +347,66 @@ def _render(args: argparse.Namespace) -> int:
     return 0
 
 
+#: The suffixes `check FOLDER` looks for.
+USD_SUFFIXES = (".usd", ".usda", ".usdc", ".usdz")
+
+
 def _check(args: argparse.Namespace) -> int:
+    """`speculum check [SCENE ...] [--json]`: one report per scene; for several, a summary table
+    (text) or a list with a summary (JSON). The exit status is the worst of the scenes'."""
+    import json
+
+    scenes = _check_targets(args.scenes)
+    results: list[tuple[Path | None, Any, int, str]] = []  # (scene, report or None, status, error)
+    for scene in scenes:
+        try:
+            report = _check_one(scene, args.camera, args.trust)
+        except CliError as error:
+            if len(scenes) == 1 and not args.json:
+                raise
+            results.append((scene, None, BAD_INPUT, str(error)))
+            continue
+        results.append((scene, report, report.exit_status, ""))
+    status = max(r[2] for r in results)
+    if args.json:
+        entries = [report.to_json() if report is not None else
+                   {"scene": str(scene), "exit_status": code, "error": error}
+                   for scene, report, code, error in results]
+        document: Any = entries[0] if len(entries) == 1 else {
+            "schema": "speculum-check-many/1", "exit_status": status, "scenes": entries,
+            "summary": {"scenes": len(entries), "failed": sum(1 for r in results if r[2] != 0),
+                        "warnings": sum(len(r[1].warnings) for r in results if r[1] is not None),
+                        "errors": sum(len(r[1].errors) for r in results if r[1] is not None)},
+        }
+        print(json.dumps(document, indent=2, ensure_ascii=True))  # noqa: T201
+        return status
+    texts = [printable(report.text()) if report is not None else f"scene: {scene}\nerror: {printable(error)}"
+             for scene, report, _, error in results]
+    print("\n\n".join(texts))  # noqa: T201
+    if len(results) > 1:
+        print("\n" + _summary_table(results))  # noqa: T201
+    return status
+
+
+def _check_targets(paths: list[Path]) -> list[Path | None]:
+    """The scenes `check` was given: files as they are, folders as their USD files (sorted,
+    recursively); none: the demo scene (None). A folder with no USD file is an error."""
+    if not paths:
+        return [None]
+    out: list[Path | None] = []
+    for path in paths:
+        if path.is_dir():
+            found = sorted(p for p in path.rglob("*") if p.suffix.lower() in USD_SUFFIXES and p.is_file())
+            if not found:
+                raise CliError(f"{path}: the folder holds no USD file ({', '.join(USD_SUFFIXES)})")
+            out += found
+        else:
+            out.append(path)
+    return out
+
+
+def _check_one(scene: Path | None, camera: str | None, trust: bool) -> Any:
+    """The SceneReport of one scene, its scripts planned as --trust would make them."""
     from engine.scene.problems import ERROR, WARNING, Problem
     from engine.scene.report import build_report
     from engine.scripts import plan_scene_scripts
@@ -337,17 +416,35 @@ def _check(args: argparse.Namespace) -> int:
     level = scene_log.level
     scene_log.setLevel(logging.CRITICAL)
     try:
-        world, loaded = _open_scene(args.scene, args.camera, trust=args.trust, scripts=False)
+        world, loaded = _open_scene(scene, camera, trust=trust, scripts=False)
     finally:
         scene_log.setLevel(level)
-    report = build_report(world, loaded)
-    # The scripts as they would be made (--trust included), without running any of them.
-    scripts = plan_scene_scripts(world, loaded.root_layer, trust=args.trust)
-    report.problems += [Problem(WARNING, m, source="scripts") for m in scripts.warnings]
-    report.problems += [Problem(ERROR, m, source="scripts") for m in scripts.errors]
-    print(printable(report.text()))  # noqa: T201
-    world.close()
-    return report.exit_status
+    try:
+        report = build_report(world, loaded)
+        # The scripts as they would be made (--trust included), without running any of them.
+        scripts = plan_scene_scripts(world, loaded.root_layer, trust=trust)
+        report.problems += [Problem(WARNING, m, source="scripts") for m in scripts.warnings]
+        report.problems += [Problem(ERROR, m, source="scripts") for m in scripts.errors]
+    finally:
+        world.close()
+    return report
+
+
+def _summary_table(results: list[tuple[Path | None, Any, int, str]]) -> str:
+    rows = [("scene", "entities", "meshes", "triangles", "warnings", "errors", "status")]
+    for scene, report, code, _ in results:
+        name = printable(str(scene))
+        if report is None:
+            rows.append((name, "-", "-", "-", "-", "-", f"{code} (not opened)"))
+        else:
+            rows.append((name, str(report.entities), str(report.mesh_renderers), f"{report.triangles:,}",
+                         str(len(report.warnings)), str(len(report.errors)), str(code)))
+    widths = [max(len(r[i]) for r in rows) for i in range(len(rows[0]))]
+    lines = ["  ".join(cell.ljust(w) if i == 0 else cell.rjust(w)
+                       for i, (cell, w) in enumerate(zip(row, widths, strict=True)))
+             for row in rows]
+    failed = sum(1 for r in results if r[2] != 0)
+    return "\n".join([*lines, f"{len(results)} scene(s), {failed} with errors"])
 
 
 def _scripts(args: argparse.Namespace) -> int:

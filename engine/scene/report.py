@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from engine.components.effects import Lighting
 from engine.components.render import (
@@ -24,6 +25,7 @@ from engine.components.render import (
     PointInstances,
 )
 from engine.components.scene import ScriptSpec
+from engine.scene.animation import AnimationSummary
 from engine.scene.lights import UNUSED_DOME
 from engine.scene.load import DEFAULT_CAMERA, LoadedScene
 from engine.scene.problems import ERROR, Problem
@@ -58,8 +60,8 @@ class SceneReport:
     lights: Counter[str] = field(default_factory=Counter)
     default_rig: bool = False
     environments: list[str] = field(default_factory=list)
-    #: What is time-varying (engine/scene/animation.py AnimationSummary.text()).
-    animation: str = "nothing time-varying"
+    #: What is time-varying (engine/scene/animation.py).
+    animation: AnimationSummary = field(default_factory=AnimationSummary)
     scripts: Counter[str] = field(default_factory=Counter)
     #: (scheme, level) -> how many distinct subdivision meshes were refined so (level 0: drawn as the cage)
     subdivision: Counter[tuple[str, int]] = field(default_factory=Counter)
@@ -104,7 +106,7 @@ class SceneReport:
             + (f" ({', '.join(f'{self.lights[kind]} {kind}' for kind in LIGHT_KINDS if self.lights[kind])})"
                if self.lights else ""),
             f"environment: {', '.join(self.environments) or 'none'}",
-            f"animation: {self.animation}",
+            f"animation: {self.animation.text()}",
         ]
         if self.default_rig:
             lines.append(
@@ -134,6 +136,56 @@ class SceneReport:
         return "\n".join(lines)
 
 
+    def to_json(self) -> dict[str, Any]:
+        """The report as ``speculum check --json`` writes it (docs/check-json.md, JSON_SCHEMA)."""
+        return {
+            "schema": JSON_SCHEMA_ID,
+            "scene": str(self.scene),
+            "exit_status": self.exit_status,
+            "entities": self.entities,
+            "meshes": {"renderers": self.mesh_renderers, "distinct": self.distinct_meshes,
+                       "triangles": self.triangles, "invisible": self.hidden_meshes},
+            "instancers": {"count": self.instancers, "draws": self.instance_batches, "instances": self.instances},
+            "materials": {"count": self.materials, "textured": self.textured_materials},
+            "textures": {"files": self.textures, "missing": list(self.missing_textures)},
+            "cameras": {"paths": list(self.cameras), "active": self.active_camera,
+                        "made": self.active_camera == DEFAULT_CAMERA},
+            "lights": {kind: self.lights[kind] for kind in LIGHT_KINDS if self.lights[kind]},
+            "distant_lights": self.distant_lights,
+            "default_light_rig": self.default_rig,
+            "environments": list(self.environments),
+            "animation": {"attributes": dict(self.animation.attributes), "prims": self.animation.prims,
+                          "start": self.animation.start, "end": self.animation.end, "rate": self.animation.rate},
+            "subdivision": [{"scheme": scheme, "level": level, "meshes": count}
+                            for (scheme, level), count in sorted(self.subdivision.items())],
+            "scripts": dict(sorted(self.scripts.items())),
+            "skipped": [{"prim": path, "why": why} for path, why in self.skipped],
+            "unsupported": self.unsupported,
+            "warnings": [_problem_json(p) for p in self.warnings],
+            "errors": [_problem_json(p) for p in self.errors],
+        }
+
+
+#: The "schema" value of the JSON report; bumped when a field changes meaning or goes away.
+JSON_SCHEMA_ID = "speculum-check/1"
+
+
+def _problem_json(problem: Problem) -> dict[str, Any]:
+    return {"message": problem.message, "prim": problem.prim, "attribute": problem_attribute(problem),
+            "feature": problem.feature, "source": problem.source}
+
+
+def problem_attribute(problem: Problem) -> str | None:
+    """The attribute (or relationship, or metadata field) a problem names, from its message's
+    ``/prim/path.attribute:`` opening, or None."""
+    if problem.prim is None:
+        return None
+    head = problem.message.split(" ", 1)[0].rstrip(":,")
+    if head.startswith(problem.prim + ".") and len(head) > len(problem.prim) + 1:
+        return head[len(problem.prim) + 1:]
+    return None
+
+
 def light_kind(light: LocalLight) -> str:
     """How a report names `light`: its UsdLux type in short (``sphere``, ``rect``...), ``spot`` for
     a shaped one, ``point`` for a treatAsPoint sphere, ``line`` for a treatAsLine cylinder."""
@@ -154,7 +206,7 @@ def build_report(world: World, loaded: LoadedScene) -> SceneReport:
     from engine.scene.animation import Animator
 
     report = SceneReport(scene=loaded.root_layer, entities=len(world))
-    report.animation = Animator(world, loaded).summary.text()
+    report.animation = Animator(world, loaded).summary
     used: set[str] = set()
     for _, renderer in world.get_component(MeshRenderer):
         report.mesh_renderers += 1
