@@ -28,15 +28,18 @@ import argparse
 import logging
 import math
 import os
+import re
 import signal
 import sys
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import moderngl
 
+from engine import progress
 from engine.imageio import OutputError
 from engine.render.gpu import GpuUnavailableError
 from engine.render.renderer import RenderSizeError, check_size
@@ -93,6 +96,68 @@ def _time_code(text: str) -> float:
     return value
 
 
+@dataclass(frozen=True, slots=True)
+class TimeRange:
+    """`--time START:END[:STEP]`: the time codes START, START + STEP, ... up to END (inclusive)."""
+
+    start: float
+    end: float
+    step: float = 1.0
+
+    def codes(self) -> list[float]:
+        count = int(math.floor((self.end - self.start) / self.step + 1e-9)) + 1
+        return [self.start + i * self.step for i in range(count)]
+
+
+def _chunk(text: str) -> tuple[int, int]:
+    try:
+        first, last = (int(v) for v in text.split(":"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--chunk {text!r}: expected FIRST:LAST") from None
+    if not 0 <= first <= last:
+        raise argparse.ArgumentTypeError(f"--chunk {text!r}: expected 0 <= FIRST <= LAST")
+    return first, last
+
+
+def _time_spec(text: str) -> float | TimeRange:
+    """`--time CODE` or `--time START:END[:STEP]` (a sequence, for `render`)."""
+    if ":" not in text:
+        return _time_code(text)
+    parts = text.split(":")
+    if len(parts) not in (2, 3):
+        raise argparse.ArgumentTypeError(f"--time {text!r}: expected CODE or START:END[:STEP], e.g. 1:48 or 0:96:2")
+    start, end = _time_code(parts[0]), _time_code(parts[1])
+    step = _time_code(parts[2]) if len(parts) == 3 else 1.0
+    if step <= 0:
+        raise argparse.ArgumentTypeError(f"--time {text!r}: STEP must be above 0")
+    if end < start:
+        raise argparse.ArgumentTypeError(f"--time {text!r}: END is before START")
+    spec = TimeRange(start, end, step)
+    if len(spec.codes()) > MAX_FRAMES:
+        raise argparse.ArgumentTypeError(f"--time {text!r}: more than {MAX_FRAMES} frames")
+    return spec
+
+
+def frame_path(pattern: Path, code: float, spec: TimeRange) -> Path:
+    """The file of time code `code` in a sequence written to `pattern`: its first run of ``#``
+    replaced by the code, zero-padded to the run's width (``out.####.png`` -> ``out.0012.png``);
+    fractional codes (a fractional START or STEP) keep as many decimals as those have, up to 3."""
+    name = pattern.name
+    run = re.search(r"#+", name)
+    assert run is not None
+    width = len(run.group())
+    decimals = max(_decimals(spec.start), _decimals(spec.step))
+    text = f"{round(code):0{width}d}" if decimals == 0 else f"{code:0{width + 1 + decimals}.{decimals}f}"
+    return pattern.with_name(name[:run.start()] + text + name[run.end():])
+
+
+def _decimals(value: float) -> int:
+    for decimals in range(4):
+        if abs(round(value, decimals) - value) < 1e-9:
+            return decimals
+    return 3
+
+
 def _fps(text: str) -> float:
     try:
         value = float(text)
@@ -118,6 +183,7 @@ def _version() -> str:
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="speculum", description="USD scenes, lit by a deferred PBR renderer.")
     parser.add_argument("-v", "--verbose", action="store_true", help="log debug messages")
+    parser.add_argument("-q", "--quiet", action="store_true", help="only warnings and errors; no progress")
     parser.add_argument("--version", action="version", version=f"speculum {_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -128,8 +194,20 @@ def _parser() -> argparse.ArgumentParser:
     render.add_argument("--size", type=_size, default=(1280, 720), help="WIDTHxHEIGHT, default 1280x720")
     render.add_argument("--camera", metavar="PRIM", help="camera prim path (default: the scene's first camera)")
     render.add_argument("--frames", type=int, default=1,
-                        help="frames to run from --time, each --fps apart; the last is written (default 1)")
-    render.add_argument("--time", type=_time_code, metavar="CODE", help=_TIME_HELP)
+                        help="frames to run from --time, each --fps apart; the last is written (default 1); in "
+                             "a sequence, frames run at each time code before it is written")
+    render.add_argument("--time", type=_time_spec, metavar="CODE|START:END[:STEP]",
+                        help=_TIME_HELP + "; START:END[:STEP] renders a sequence, one file per time code "
+                             "(-o with #### for the frame number, e.g. out.####.png)")
+    render.add_argument("--skip-existing", action="store_true",
+                        help="in a sequence, leave the time codes whose file exists (resume an interrupted job)")
+    render.add_argument("--jobs", type=int, metavar="N",
+                        help="render a sequence with N local worker processes (with --ray: the CPUs of a local Ray)")
+    render.add_argument("--ray", nargs="?", const="local", metavar="ADDRESS",
+                        help="render a sequence as Ray tasks on the cluster at ADDRESS (none: a local Ray)")
+    render.add_argument("--retries", type=int, default=2, metavar="N",
+                        help="with --jobs/--ray, render missing frames again up to N times (default 2)")
+    render.add_argument("--chunk", type=_chunk, help=argparse.SUPPRESS)  # a worker's share of a sequence
     render.add_argument("--fps", type=_fps, default=24.0,
                         help="frame rate of --frames: the play head advances timeCodesPerSecond / FPS codes "
                              "a frame (default 24)")
@@ -207,7 +285,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = _parser().parse_args(argv)
     handler = logging.StreamHandler()
     handler.setFormatter(_Printable("%(levelname)s %(name)s: %(message)s"))
-    logging.basicConfig(level=logging.DEBUG if args.verbose else logging.INFO, handlers=[handler])
+    level = logging.DEBUG if args.verbose else logging.WARNING if args.quiet else logging.INFO
+    logging.basicConfig(level=level, handlers=[handler])
+    if args.verbose or args.quiet:  # (basicConfig leaves a root logger that has handlers as it is)
+        logging.getLogger().setLevel(level)
+    progress.configure(quiet=args.quiet)
     logging.captureWarnings(True)  # a library's RuntimeWarning is a log line, not raw text on stderr
     if hasattr(signal, "SIGXFSZ"):  # past a file size limit, a write fails (an error) instead of killing us
         signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
@@ -299,7 +381,6 @@ def _play(args: argparse.Namespace) -> int:
 
 
 def _render(args: argparse.Namespace) -> int:
-    from engine import imageio
     from engine.app import App
     from engine.render.gpu import create_context
     from engine.render.renderer import Renderer
@@ -307,13 +388,27 @@ def _render(args: argparse.Namespace) -> int:
     from engine.systems.render import RenderSystem
 
     out: Path = args.output
-    _output(out)  # before anything is rendered
+    sequence = args.time if isinstance(args.time, TimeRange) else None
+    if sequence is not None and not re.search(r"#+", out.name):
+        raise CliError(f"-o {out}: a sequence (--time START:END) needs #### in the file name for the frame number, "
+                       "e.g. out.####.png")
+    for flag, given in (("--skip-existing", args.skip_existing), ("--jobs", args.jobs is not None),
+                        ("--ray", args.ray is not None), ("--chunk", args.chunk is not None)):
+        if sequence is None and given:
+            raise CliError(f"{flag} is for sequences (--time START:END[:STEP])")
+    if args.jobs is not None and not 1 <= args.jobs <= 1024:
+        raise CliError(f"--jobs must be in 1..1024; got {args.jobs}")
+    if not 0 <= args.retries <= 100:
+        raise CliError(f"--retries must be in 0..100; got {args.retries}")
+    _output(out if sequence is None else frame_path(out, sequence.start, sequence))  # before anything is rendered
     _frames(args.frames)
     _check_view(args.view)
     shaders = _shaders(args.shaders)
+    if sequence is not None and args.chunk is None and (args.jobs is not None or args.ray is not None):
+        return _render_farmed(args, sequence)
     world, loaded = _open_scene(args.scene, args.camera, trust=args.trust)
     _camera_overrides(world, args.overrides, args.view)
-    animator = start_animation(world, loaded, args.time)
+    animator = start_animation(world, loaded, sequence.start if sequence is not None else args.time)
     try:
         ctx = create_context()
     except GpuUnavailableError as error:
@@ -324,15 +419,17 @@ def _render(args: argparse.Namespace) -> int:
         raise CliError(f"--size {args.size[0]}x{args.size[1]}: {error}") from None
     library = ShaderLibrary(ctx, root=shaders) if shaders is not None else None
     renderer = Renderer(ctx, size=args.size, shaders=library)
-    app = App(world, render=RenderSystem(renderer), animator=animator)
+    render = RenderSystem(renderer)
+    app = App(world, render=render, animator=animator)
     try:
         t0 = time.perf_counter()
-        app.run(args.frames, dt=1.0 / args.fps)
-        elapsed = time.perf_counter() - t0
-        if out.suffix.lower() in imageio.LINEAR_SUFFIXES:
-            imageio.write_linear(out, renderer.read_hdr())
+        if sequence is None:
+            app.run(args.frames, dt=1.0 / args.fps)
+            _write(out, renderer)
+            written = [out]
         else:
-            imageio.write_png(out, renderer.read_ldr())
+            written = _render_sequence(app, render, out, sequence, args)
+        elapsed = time.perf_counter() - t0
     except (OutputError, ShaderError, moderngl.Error) as error:
         raise RunError(str(error)) from None
     finally:
@@ -341,9 +438,88 @@ def _render(args: argparse.Namespace) -> int:
         if library is not None:
             library.release()
         ctx.release()
+    if sequence is not None:
+        log.info("%s: %d of %d time code(s) written at %dx%d in %.2f s -> %s", loaded.root_layer, len(written),
+                 len(sequence.codes()), *args.size, elapsed, out)
+        return 0
     at = f" at time code {world.timeline.time:g}" if world.timeline.animated or args.time is not None else ""
     log.info("%s: %d frame(s) at %dx%d in %.2f s%s -> %s", loaded.root_layer, args.frames, *args.size, elapsed, at,
              out)
+    return 0
+
+
+def _write(path: Path, renderer: Any) -> None:
+    from engine import imageio
+
+    if path.suffix.lower() in imageio.LINEAR_SUFFIXES:
+        imageio.write_linear(path, renderer.read_hdr())
+    else:
+        imageio.write_png(path, renderer.read_ldr())
+
+
+def _render_sequence(app: Any, render: Any, pattern: Path, sequence: TimeRange, args: argparse.Namespace) -> list[Path]:
+    """Render each time code of `sequence` to its file (see frame_path): the play head held there,
+    history cut (RenderSystem.cut), `--frames` frames, the last written; so each file is what
+    ``render --time CODE`` writes alone. Returns the files written."""
+    timeline = app.world.timeline
+    timeline.playing = False
+    written: list[Path] = []
+    codes = sequence.codes()
+    if args.chunk is not None:  # a worker of --jobs/--ray: its share only
+        codes = codes[args.chunk[0]:args.chunk[1] + 1]
+    with progress.task("frames", total=len(codes), unit="frames") as task:
+        for code in codes:
+            path = frame_path(pattern, code, sequence)
+            if args.skip_existing and path.exists():
+                task.advance(note=f"{path.name} exists, skipped")
+                continue
+            timeline.seek(code)
+            render.cut()
+            app.run(args.frames, dt=1.0 / args.fps)
+            _write(path, render.renderer)
+            written.append(path)
+            task.advance(note=path.name)
+    return written
+
+
+def _render_farmed(args: argparse.Namespace, sequence: TimeRange) -> int:
+    """`render --time START:END --jobs N` or `--ray [ADDRESS]`: the sequence split among worker
+    processes (engine/farm.py); missing frames are rendered again, and those still missing after
+    the retries are reported one by one (exit status 1)."""
+    import os
+
+    from engine.farm import render_farm
+
+    files = [frame_path(args.output, code, sequence) for code in sequence.codes()]
+    jobs = args.jobs if args.jobs is not None else (os.cpu_count() or 1)
+
+    def worker_argv(chunk: tuple[int, int]) -> list[str]:
+        argv = ["--quiet", "render", *([str(args.scene)] if args.scene is not None else []), "-o", str(args.output),
+                "--size", f"{args.size[0]}x{args.size[1]}", "--frames", str(args.frames), "--fps", repr(args.fps),
+                "--time", f"{sequence.start!r}:{sequence.end!r}:{sequence.step!r}", "--chunk", f"{chunk[0]}:{chunk[1]}"]
+        argv += ["--camera", args.camera] if args.camera else []
+        argv += ["--view", args.view] if args.view else []
+        argv += [a for o in args.overrides for a in ("--set", o)]
+        argv += ["--trust"] if args.trust else []
+        argv += ["--shaders", str(args.shaders)] if args.shaders is not None else []
+        argv += ["--skip-existing"] if args.skip_existing else []
+        return argv
+
+    t0 = time.perf_counter()
+    try:
+        result = render_farm(worker_argv, files, jobs=jobs, skip_existing=args.skip_existing, retries=args.retries,
+                             ray_address=args.ray)
+    except RuntimeError as error:
+        raise RunError(str(error)) from None
+    elapsed = time.perf_counter() - t0
+    where = f"Ray ({args.ray})" if args.ray is not None else f"{jobs} process(es)"
+    if result.missing:
+        lines = [f"  {files[i].name} (time code {sequence.codes()[i]:g}): {why}"
+                 for i, why in sorted(result.missing.items())]
+        raise RunError(f"{len(result.missing)} of {len(files)} frame(s) not written after {result.tries} "
+                       f"tr{'y' if result.tries == 1 else 'ies'} on {where}:\n" + "\n".join(lines))
+    log.info("%s: %d frame(s) written at %dx%d on %s in %.2f s (%d tr%s) -> %s", args.scene or "demo", result.written,
+             *args.size, where, elapsed, result.tries, "y" if result.tries == 1 else "ies", args.output)
     return 0
 
 

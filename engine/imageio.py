@@ -67,6 +67,20 @@ def write_linear(path: Path, hdr: np.ndarray) -> None:
     _atomic(path, lambda tmp: OpenEXR.File(header, {"RGB": hdr}).write(str(tmp)))
 
 
+def temporaries(path: Path) -> list[Path]:
+    """The temporary files a write of `path` left behind when its process was killed mid-write
+    (see _atomic: ``.NAME.XXXXXXXX.SUFFIX`` next to it)."""
+    try:
+        return sorted(p for p in path.parent.glob(f".{glob_escape(path.name)}.*{path.suffix}") if p.is_file())
+    except OSError:
+        return []
+
+
+def glob_escape(text: str) -> str:
+    """`text` with glob's special characters taken literally."""
+    return "".join(f"[{c}]" if c in "*?[" else c for c in text)
+
+
 def _atomic(path: Path, write: Callable[[Path], object]) -> None:
     """Run `write(tmp)` on a temporary file next to `path`, then rename it to `path`; OutputError
     (nothing replaced) when either fails."""

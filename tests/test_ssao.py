@@ -254,11 +254,16 @@ def test_the_seeds_sample_counts_run(gl_ctx: moderngl.Context, samples: int) -> 
         renderer.release()
 
 
-def test_noise_changes_each_frame(renderer: Renderer) -> None:
+def test_noise_changes_each_frame_and_restarts_at_a_cut(renderer: Renderer) -> None:
     w = sphere_on_plane(SSAO(mode="hemisphere", samples=12, blur=False))
-    first = render_ao(renderer, w)
-    second = render_ao(renderer, w)
+    system = render_world(renderer, w)  # the first frame: no history, as after a cut
+    first = ssao_pass(renderer).read()
+    system.process(w, 0.0)  # the next frame of the same camera
+    second = ssao_pass(renderer).read()
     assert np.abs(first - second).max() > 0.05
+    system.cut()
+    system.process(w, 0.0)
+    np.testing.assert_array_equal(ssao_pass(renderer).read(), first)  # the sequence starts again
 
 
 def test_ao_darkens_ambient_light_only_unless_final(renderer: Renderer) -> None:

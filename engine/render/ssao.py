@@ -17,9 +17,9 @@ the seed's way, for comparison. Stages, each a compute shader in shaders/ssao/:
 4. ``upsample.comp`` at half resolution: depth- and normal-aware bilinear upsampling.
 
 Both estimators are rotated per pixel by interleaved gradient noise whose offset changes with each
-frame this pass runs (Jimenez 2014). With SSAO off the pass does not run and the lighting pass is
-compiled without the input. Intermediate textures are the pass's own, at the AO resolution, rebuilt
-when the output is resized or ``half_res`` changes. The pass owns the ``ao`` debug view
+frame this pass runs since the last camera cut (Jimenez 2014). With SSAO off the pass does not run
+and the lighting pass is compiled without the input. Intermediate textures are the pass's own, at
+the AO resolution, rebuilt when the output is resized or ``half_res`` changes. The pass owns the ``ao`` debug view
 (shaders/ssao/view.comp): the linear occlusion of the ambient light, material times screen-space.
 The CPU reference these are measured against is tests/raytrace_ao.py.
 """
@@ -100,6 +100,8 @@ class SSAOPass(Pass):
 
     def run(self, frame: FrameData) -> None:
         settings = self.settings_of(frame)
+        if frame.previous_view_projection is None:
+            self.frame = 0  # a cut restarts the noise's sequence: the frame is what a fresh start draws
         d = defines(settings)
         full = self.targets.size
         size = ao_size(settings, full)

@@ -101,7 +101,7 @@ class SSRPass(Pass):
 
     def __init__(self, gpu: RenderContext) -> None:
         super().__init__(gpu)
-        #: Frames traced so far (drives the jitter's per-frame pattern).
+        #: Frames traced since the last cut (drives the jitter's per-frame pattern).
         self.frame_index = 0
         #: Frames in the accumulation (0: none; it is then rebuilt from this frame).
         self.accumulated_frames = 0
@@ -118,6 +118,8 @@ class SSRPass(Pass):
         settings = self.settings_of(frame)
         accumulate = temporal(settings)
         shader = self.shaders.compute(SHADER, settings_defines(settings))
+        if frame.previous_view_projection is None:
+            self.frame_index = 0  # a cut restarts the jitter's sequence: the frame is what a fresh start draws
         t = self.targets
         history = self.input(HISTORY)
         has_history = history is not None and history.size == t.size and frame.previous_view_projection is not None

@@ -87,6 +87,12 @@ class RenderSystem:
             None if camera_entity is None else (id(world), camera_entity, self.renderer.size, frame.view_projection)
         )
 
+    def cut(self) -> None:
+        """A camera cut: the next frame uses no history of this one (SSR's reprojected frame), as
+        after a resize. A sequence's frames are cut so that each is what a render of its time code
+        alone gives, whichever process renders it."""
+        self._previous = None
+
     def extract(self, world: World) -> FrameData:
         """The FrameData for `world` as it stands."""
         camera_entity = self._camera(world)
