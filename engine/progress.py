@@ -88,7 +88,7 @@ class Task:
 
         self._bar = Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                              TextColumn(self.unit), TimeRemainingColumn(), TextColumn("{task.fields[note]}"),
-                             console=Console(stderr=True), transient=True)
+                             console=Console(stderr=True, force_terminal=True), transient=True)
         self._bar.start()
         self._bar_task = self._bar.add_task(self.name, total=self.total, completed=self.done, note="")
 

@@ -45,6 +45,7 @@ from pathlib import Path
 import moderngl
 import numpy as np
 
+from engine import progress
 from engine.components.effects import IBL, Lighting, Sky
 from engine.components.render import TextureData
 from engine.render.frame import EnvironmentData, FrameData
@@ -345,6 +346,7 @@ class IBLPass(Pass):
         latlong = _upload_latlong(ctx, texture, max_width=LATLONG_WIDTH_PER_FACE * size)
         env = ctx.texture_cube((size, size), 4, dtype="f2")
         out: moderngl.TextureCube | None = None
+        task = progress.Task("image-based light", levels + 2, "steps")
         try:
             # 1. lat-long -> cube level 0, then its mip chain (weighted by solid angle: downsample.comp).
             width = latlong.size[0]
@@ -361,6 +363,8 @@ class IBLPass(Pass):
                 images = [(env, True, False, level - 1), (env, False, True, level)]
                 self.gpu.dispatch(shader, (edge, edge), images=images, layers=6)
             env.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+            ctx.finish()  # (so that the progress says what the GPU has done, not what it was given)
+            task.advance(note="cube map")
 
             # 2. prefiltered levels.
             out = _cube_with_levels(ctx, size, levels)
@@ -377,6 +381,8 @@ class IBLPass(Pass):
                     },
                     layers=6,
                 )
+                ctx.finish()
+                task.advance(note=f"prefiltered level {level}")
 
             # 3. irradiance SH from a small level of the environment.
             sh_level = max(0, int(math.log2(size)) - int(math.log2(SH_SIZE)))
@@ -395,11 +401,13 @@ class IBLPass(Pass):
                 partials.release()
             total = sums.astype(np.float64).sum(axis=0)
             radiance_sh = total[:9] * (4.0 * math.pi / total[9, 0])
+            task.advance(note="irradiance")
         except BaseException:
             if out is not None:  # a program that did not compile, say
                 out.release()
             raise
         finally:
+            task.finish()
             env.release()
             latlong.release()
         return EnvironmentMaps(out, size, levels, irradiance_coefficients(radiance_sh))
