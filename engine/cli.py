@@ -86,6 +86,20 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
+def _level(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--subdivision {text!r}: expected a level, 0..8") from None
+    if not 0 <= value <= 8:
+        raise argparse.ArgumentTypeError(f"--subdivision {text!r}: the level must be in 0..8 (0: the cages)")
+    return value
+
+
+_SUBDIVISION_HELP = ("refine every subdivision surface to LEVEL (0..8; 0 draws the control cages); default: per "
+                     "mesh, about a pixel from the limit surface at 1080p, or its engine:subdivision:level")
+
+
 def _time_code(text: str) -> float:
     try:
         value = float(text)
@@ -215,6 +229,7 @@ def _parser() -> argparse.ArgumentParser:
     render.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME.FIELD=VALUE",
                         help="override a camera setting, e.g. lighting.ambient=0 (repeatable)")
     render.add_argument("--trust", action="store_true", help=_TRUST_HELP)
+    render.add_argument("--subdivision", type=_level, metavar="LEVEL", help=_SUBDIVISION_HELP)
     render.add_argument("--shaders", type=Path, metavar="DIR", help=_SHADERS_HELP)
 
     check = sub.add_parser("check", help="load scenes and report what the engine makes of them")
@@ -225,6 +240,7 @@ def _parser() -> argparse.ArgumentParser:
                        help="write the report as JSON (docs/check-json.md) instead of text")
     check.add_argument("--camera", metavar="PRIM")
     check.add_argument("--trust", action="store_true", help=_TRUST_HELP)
+    check.add_argument("--subdivision", type=_level, metavar="LEVEL", help=_SUBDIVISION_HELP)
 
     play = sub.add_parser("play", help="open a window on a scene: fly around it, edits reload live")
     play.add_argument("scene", nargs="?", type=Path, help="USD file (default: the built-in demo scene)")
@@ -241,6 +257,7 @@ def _parser() -> argparse.ArgumentParser:
     play.add_argument("--set", dest="overrides", action="append", default=[], metavar="NAME.FIELD=VALUE",
                       help="override a camera setting, e.g. lighting.ambient=0 (repeatable)")
     play.add_argument("--trust", action="store_true", help=_TRUST_HELP)
+    play.add_argument("--subdivision", type=_level, metavar="LEVEL", help=_SUBDIVISION_HELP)
     play.add_argument("--no-watch", dest="watch", action="store_false", help="do not hot-reload edited files")
     play.add_argument("--continuous", action="store_true",
                       help="draw every frame (default: only when something changed: input, an edited file, "
@@ -343,11 +360,12 @@ def _output(path: Path) -> None:
 
 
 def _open_scene(
-    scene: Path | None, camera: str | None, trust: bool = False, scripts: bool = True
+    scene: Path | None, camera: str | None, trust: bool = False, scripts: bool = True,
+    subdivision_level: int | None = None,
 ) -> tuple[World, LoadedScene]:
     """engine.session.open_scene, its errors as CliError."""
     try:
-        return open_scene(scene, camera, trust=trust, scripts=scripts)
+        return open_scene(scene, camera, trust=trust, scripts=scripts, subdivision_level=subdivision_level)
     except SessionError as error:
         raise CliError(str(error)) from None
 
@@ -370,7 +388,7 @@ def _play(args: argparse.Namespace) -> int:
         scene=args.scene, size=args.size, fullscreen=args.fullscreen, vsync=args.vsync, frames=args.frames,
         screenshot=args.screenshot, camera=args.camera, overrides=args.overrides, view=args.view,
         trust=args.trust, watch=args.watch, shaders=_shaders(args.shaders), continuous=args.continuous,
-        time=args.time,
+        time=args.time, subdivision=args.subdivision,
     )
     try:
         return play(options)
@@ -406,7 +424,7 @@ def _render(args: argparse.Namespace) -> int:
     shaders = _shaders(args.shaders)
     if sequence is not None and args.chunk is None and (args.jobs is not None or args.ray is not None):
         return _render_farmed(args, sequence)
-    world, loaded = _open_scene(args.scene, args.camera, trust=args.trust)
+    world, loaded = _open_scene(args.scene, args.camera, trust=args.trust, subdivision_level=args.subdivision)
     _camera_overrides(world, args.overrides, args.view)
     animator = start_animation(world, loaded, sequence.start if sequence is not None else args.time)
     try:
@@ -501,6 +519,7 @@ def _render_farmed(args: argparse.Namespace, sequence: TimeRange) -> int:
         argv += ["--view", args.view] if args.view else []
         argv += [a for o in args.overrides for a in ("--set", o)]
         argv += ["--trust"] if args.trust else []
+        argv += ["--subdivision", str(args.subdivision)] if args.subdivision is not None else []
         argv += ["--shaders", str(args.shaders)] if args.shaders is not None else []
         argv += ["--skip-existing"] if args.skip_existing else []
         return argv
@@ -536,7 +555,7 @@ def _check(args: argparse.Namespace) -> int:
     results: list[tuple[Path | None, Any, int, str]] = []  # (scene, report or None, status, error)
     for scene in scenes:
         try:
-            report = _check_one(scene, args.camera, args.trust)
+            report = _check_one(scene, args.camera, args.trust, args.subdivision)
         except CliError as error:
             if len(scenes) == 1 and not args.json:
                 raise
@@ -581,7 +600,7 @@ def _check_targets(paths: list[Path]) -> list[Path | None]:
     return out
 
 
-def _check_one(scene: Path | None, camera: str | None, trust: bool) -> Any:
+def _check_one(scene: Path | None, camera: str | None, trust: bool, subdivision_level: int | None = None) -> Any:
     """The SceneReport of one scene, its scripts planned as --trust would make them."""
     from engine.scene.problems import ERROR, WARNING, Problem
     from engine.scene.report import build_report
@@ -592,7 +611,7 @@ def _check_one(scene: Path | None, camera: str | None, trust: bool) -> Any:
     level = scene_log.level
     scene_log.setLevel(logging.CRITICAL)
     try:
-        world, loaded = _open_scene(scene, camera, trust=trust, scripts=False)
+        world, loaded = _open_scene(scene, camera, trust=trust, scripts=False, subdivision_level=subdivision_level)
     finally:
         scene_log.setLevel(level)
     try:

@@ -90,6 +90,8 @@ class PlayOptions:
     """Draw every frame, even when nothing changed (default: on demand, see the module docstring)."""
     time: float | None = None
     """The time code to start at (default: the stage's startTimeCode)."""
+    subdivision: int | None = None
+    """Every subdivision surface's level (default: per mesh)."""
 
 
 class Window:
@@ -253,7 +255,8 @@ class Player:
             options.size, "Speculum", Input(), fullscreen=options.fullscreen, vsync=options.vsync)
         try:
             self.ctx = self.window.context()
-            world, self.loaded = open_scene(options.scene, options.camera, trust=options.trust)
+            world, self.loaded = open_scene(options.scene, options.camera, trust=options.trust,
+                                            subdivision_level=options.subdivision)
             apply_camera_overrides(world, options.overrides, options.view)
             animator = start_animation(world, self.loaded, options.time, loop=True)
         except Exception:

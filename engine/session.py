@@ -25,11 +25,12 @@ class SessionError(Exception):
 
 
 def open_scene(
-    scene: Path | None, camera: str | None = None, *, trust: bool = False, scripts: bool = True
+    scene: Path | None, camera: str | None = None, *, trust: bool = False, scripts: bool = True,
+    subdivision_level: int | None = None,
 ) -> tuple[World, LoadedScene]:
     """Load `scene` (default: the demo scene) into a new World and attach the scripts its prims
     name (`scripts`); the scene folder's own scripts run only if `trust` or the user's config
-    trusts that folder."""
+    trusts that folder. `subdivision_level`: every subdivision surface's level (None: per mesh)."""
     from engine.scene.load import SceneError, load_scene
     from engine.scripts import attach_scene_scripts
     from engine.world import World
@@ -37,7 +38,7 @@ def open_scene(
     path = scene if scene is not None else resources.demo_scene()
     world = World(path.stem)
     try:
-        loaded = load_scene(path, world, camera=camera)
+        loaded = load_scene(path, world, camera=camera, subdivision_level=subdivision_level)
     except SceneError as error:
         world.close()
         raise SessionError(str(error)) from None

@@ -22,6 +22,7 @@ def write_scene(path: Path, *, color: tuple[float, float, float] = (0.8, 0.1, 0.
     UsdGeom.SetStageMetersPerUnit(stage, 1.0)
     UsdGeom.Xform.Define(stage, "/World")
     cube = UsdGeom.Mesh.Define(stage, "/World/Cube")
+    cube.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)  # a polygonal cube (USD's default is catmullClark)
     pts = [(x, y, z) for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)]
     cube.CreatePointsAttr(pts)
     faces = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]

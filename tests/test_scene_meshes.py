@@ -296,21 +296,6 @@ def test_tangents_are_smooth_across_faces_sharing_points_and_uvs(tmp_path, world
 # -- subdivision, degenerate and empty meshes -----------------------------------------------------------
 
 
-def test_subdivision_draws_the_cage_with_one_warning_per_scheme(tmp_path, world, caplog):
-    stage, path = new_stage(tmp_path)
-    for name, scheme in (("A", "catmullClark"), ("B", "catmullClark"), ("C", "loop"), ("D", "none")):
-        quad_mesh(stage, f"/{name}").CreateSubdivisionSchemeAttr(scheme)
-    save(stage)
-
-    loaded = load_scene(path, world)
-
-    assert set(world.meshes) == {"/A", "/B", "/C", "/D"}
-    assert len(warnings_about(caplog, "catmullClark")) == 1
-    assert len(warnings_about(caplog, "'loop'")) == 1
-    features = [p.feature for p in loaded.problems if p.feature]
-    assert features == ["subdivision catmullClark", "subdivision loop"]
-
-
 @pytest.mark.parametrize(
     ("points", "counts", "indices", "expected"),
     [

@@ -11,6 +11,7 @@ from engine.components.render import (
     MeshData,
     MeshRenderer,
     PointInstances,
+    Skin,
     TextureData,
     TextureRef,
 )
@@ -35,6 +36,7 @@ __all__ = [
     "Prim",
     "ScriptSpec",
     "Shadows",
+    "Skin",
     "Sky",
     "TextureData",
     "TextureRef",

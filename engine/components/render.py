@@ -9,6 +9,7 @@ world matrix.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -265,3 +266,41 @@ class Environment:
     texture: str | None = None
     color: tuple[float, float, float] = (1.0, 1.0, 1.0)
     intensity: float = 1.0
+
+
+@dataclass(slots=True, eq=False)
+class Skin:
+    """The mesh of this entity is deformed by a UsdSkel skeleton (linear blend or dual-quaternion
+    skinning, on the GPU; subdivision surfaces on the CPU); written at load (engine/scene/skel.py), posed by
+    engine.systems.skinning.update_skins.
+
+    joints: (N, 4) int32 indices into `matrices` of the 4 joints that move each MeshData vertex
+    (more influences are cut to the 4 heaviest, fewer padded with weight 0). weights: (N, 4)
+    float32, each row non-negative and summing to 1. matrices: (J, 4, 4) float32 skinning
+    transforms of the skeleton's joints (mathematical convention, column vectors): bind-pose
+    skeleton space -> posed skeleton space (UsdSkel's ``inverse(bind) * skelSpaceJoint``).
+    geom_bind: (4, 4) float64 the mesh's ``primvars:skel:geomBindTransform``, applied to its points
+    before the joints. skel_to_mesh: (4, 4) float64 skeleton space -> the mesh entity's own space
+    (UsdSkel ignores the skinned mesh's transform: points land where the Skeleton's transform puts
+    them, so the renderer draws with the entity's world matrix times this). bounds: (2, 3) float64
+    box of the posed mesh in skeleton space (shadow and culling bounds). dual_quaternion:
+    ``skel:skinningMethod = "dualQuaternion"``. on_gpu: False for a subdivision surface, whose
+    skinned cage is refined on the CPU into its MeshData each pose (skinning its refined vertices
+    would not be what USD means); its joints and weights are then unused placeholders. version:
+    bumped whenever `matrices`, `skel_to_mesh` or `bounds` change, so GPU copies and shadow caches
+    follow. key: the mesh prim's path (GPU
+    caches). binding: the scene side's handle on the UsdSkel queries (engine.scene.skel.SkelBinding),
+    None for a skin made by hand (it is then never re-posed).
+    """
+
+    joints: np.ndarray
+    weights: np.ndarray
+    matrices: np.ndarray
+    geom_bind: np.ndarray = field(default_factory=lambda: np.eye(4))
+    skel_to_mesh: np.ndarray = field(default_factory=lambda: np.eye(4))
+    bounds: np.ndarray = field(default_factory=lambda: np.zeros((2, 3)))
+    dual_quaternion: bool = False
+    on_gpu: bool = True
+    version: int = 0
+    key: str = ""
+    binding: Any = None

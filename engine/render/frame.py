@@ -14,7 +14,7 @@ from typing import Any, TypeVar
 
 import numpy as np
 
-from engine.components.render import Camera, Material, MeshData, TextureData
+from engine.components.render import Camera, Material, MeshData, Skin, TextureData
 from engine.settings import Effect
 
 S = TypeVar("S")
@@ -80,6 +80,8 @@ class Draw:
     instances: (N, 4, 4) float32 instance-to-entity matrices, or None for one copy.
     instance_key: cache key of the instance matrices on the GPU (unique per batch), with
     instance_version: bumped when they change (InstanceBatch.version).
+    skin: the entity's Skin (UsdSkel; never with instances): the mesh is skinned on the GPU, `world`
+    then places its skeleton space (the entity's world matrix times ``Skin.skel_to_mesh``).
     """
 
     mesh_key: str
@@ -91,6 +93,7 @@ class Draw:
     instances: np.ndarray | None = None
     instance_key: str = ""
     instance_version: int = 0
+    skin: Skin | None = None
 
 
 @dataclass(slots=True)

@@ -39,6 +39,11 @@ mirrors (negative determinant) flips the front-face winding so it is culled corr
 double-sided draws are not culled and their back faces get the flipped normal. Meshes with groups
 (GeomSubsets) are drawn one index range per group with the group's material; PointInstances
 batches in one instanced draw per group (two when some instances mirror).
+
+Skinned meshes (a Draw with a Skin, UsdSkel) are drawn by the SKINNED variant of the same program
+(:func:`bind_skin`; shaders/common/skinning.glsl): positions, normals and tangents are posed by
+their joints on the GPU, linear blend or dual quaternions per skin. Other meshes' programs do not
+get the define at all, so they compile exactly as before.
 """
 
 from __future__ import annotations
@@ -54,7 +59,7 @@ from engine.components.effects import MaterialOverride
 from engine.components.render import Material, MeshData, TextureRef
 from engine.render import textures as tex
 from engine.render.frame import Draw, FrameData
-from engine.render.meshes import GpuMesh
+from engine.render.meshes import GpuMesh, GpuSkin, MeshCache
 from engine.render.passes import Pass, RenderContext, Target, View
 from engine.render.shaders import DefineValue
 from engine.render.uniforms import set_uniform
@@ -112,6 +117,19 @@ def defines(
         out[f"{key}_WRAP_S"] = wrap_s
         out[f"{key}_WRAP_T"] = wrap_t
     return out
+
+
+def bind_skin(meshes: MeshCache, draw: Draw) -> tuple[GpuSkin | None, dict[str, DefineValue]]:
+    """The GPU copy of `draw`'s Skin with its joints bound (shaders/common/skinning.glsl), and the
+    defines of a skinned program; (None, {}) for a draw without a skin (its programs are compiled
+    exactly as before skinning existed) or whose skin does not fit its mesh (one warning)."""
+    if draw.skin is None or draw.instances is not None or not draw.skin.on_gpu:
+        return None, {}
+    skin = meshes.skins.get(draw.skin, len(draw.mesh.positions))
+    if skin is None:
+        return None, {}
+    skin.bind()
+    return skin, {"SKINNED": True, "SKIN_DUAL_QUATERNION": bool(draw.skin.dual_quaternion)}
 
 
 def override_vector(settings: MaterialOverride | None) -> tuple[float, float, float, float]:
@@ -242,6 +260,7 @@ class GBufferPass(Pass):
         ctx.depth_func = "<"
         prepared: set[int] = set()
         override = override_vector(frame.get(MaterialOverride))
+        self.meshes.skins.end_frame()  # the skins no pass drew last frame go
         try:
             for draw in frame.draws:
                 self._draw(frame, draw, prepared, override)
@@ -272,6 +291,7 @@ class GBufferPass(Pass):
         if instanced:
             assert draw.instances is not None
             batch = self.instances.get(draw.instance_key, draw.instances, draw.instance_version)
+        skin, skinned = bind_skin(self.meshes, draw)
         for first, count, material in group_ranges(gpu, draw):
             if is_transparent(material, draw.mesh):
                 continue  # the transparent pass draws it
@@ -279,7 +299,8 @@ class GBufferPass(Pass):
             alpha_test = float(material.opacity_threshold) > 0.0
             colors = bool(material.vertex_color) and gpu.has_colors
             program = self.shaders.program(
-                VERTEX, FRAGMENT, defines(gpu.has_uvs, gpu.has_tangents, instanced, bound.layout, alpha_test, colors)
+                VERTEX, FRAGMENT,
+                {**defines(gpu.has_uvs, gpu.has_tangents, instanced, bound.layout, alpha_test, colors), **skinned},
             )
             if id(program) not in prepared:
                 set_uniform(program, "u_view_projection", frame.view_projection)
@@ -292,7 +313,7 @@ class GBufferPass(Pass):
             bound.apply(program)
             if batch is None:
                 self.ctx.front_face = "ccw" if det > 0 else "cw"
-                gpu.vertex_array(self.ctx, program).render(moderngl.TRIANGLES, vertices=count, first=first)
+                gpu.vertex_array(self.ctx, program, skin=skin).render(moderngl.TRIANGLES, vertices=count, first=first)
                 continue
             for buffer, n, sign in (
                 (batch.buffer, batch.positive, 1.0),

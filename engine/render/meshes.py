@@ -9,17 +9,27 @@ Instance matrices (PointInstances batches) live in :class:`InstanceCache`, one b
 re-uploaded when the batch's version changes and released when a frame no longer draws it. The
 instances of a batch are sorted by the sign of their determinant, so that mirrored copies are
 drawn as a second range with the opposite winding (and culled correctly).
+
+Skins (:class:`SkinCache`, ``MeshCache.skins``): a Skin's joint indices and weights are two more
+vertex buffers (``in_joints`` ivec4, ``in_weights`` vec4), uploaded when the Skin object under its
+key changes, and its joints a storage buffer (binding :data:`SKIN_BINDING`, std430, one
+:data:`JOINT_FLOATS`-float record a joint: the linear-blend matrix ``skinning * geomBind``, the
+dual quaternion of the skinning transform's rigid part, and ``scale * geomBind``, column-major),
+rewritten when ``Skin.version`` changes (shaders/common/skinning.glsl reads it).
 """
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 import moderngl
 import numpy as np
 
-from engine.components.render import MeshData
+from engine.components.render import MeshData, Skin
+
+log = logging.getLogger(__name__)
 
 #: shader input name -> (MeshData field, components)
 ATTRIBUTES: dict[str, tuple[str, int]] = {
@@ -31,6 +41,12 @@ ATTRIBUTES: dict[str, tuple[str, int]] = {
 }
 #: The per-instance matrix attribute (mat4, four locations, one step per instance).
 INSTANCE_ATTRIBUTE = "in_instance"
+#: The skinning attributes (Skin.joints, Skin.weights) -> format.
+SKIN_ATTRIBUTES = {"in_joints": "4i", "in_weights": "4f"}
+#: Storage buffer binding of the joint records (shaders/common/skinning.glsl).
+SKIN_BINDING = 8
+#: Floats per joint record: mat4 linear-blend matrix, vec4 real and vec4 dual quaternion, mat4 scale.
+JOINT_FLOATS = 40
 
 
 @dataclass(slots=True, eq=False)
@@ -46,8 +62,9 @@ class GpuMesh:
     bounds: np.ndarray = field(default_factory=lambda: np.zeros((2, 3)))
     buffers: dict[str, moderngl.Buffer] = field(default_factory=dict)
     index: moderngl.Buffer | None = None
-    # (id(program), instance buffer glo) -> (program, vertex array); holding the program keeps its id unique
-    _vaos: dict[tuple[int, int], tuple[moderngl.Program, moderngl.VertexArray]] = field(default_factory=dict)
+    # (id(program), instance buffer glo, skin joints glo) -> (program, vertex array); holding the
+    # program keeps its id unique
+    _vaos: dict[tuple[int, int, int], tuple[moderngl.Program, moderngl.VertexArray]] = field(default_factory=dict)
 
     @property
     def has_uvs(self) -> bool:
@@ -62,11 +79,13 @@ class GpuMesh:
         return "colors" in self.buffers
 
     def vertex_array(
-        self, ctx: moderngl.Context, program: moderngl.Program, instances: moderngl.Buffer | None = None
+        self, ctx: moderngl.Context, program: moderngl.Program, instances: moderngl.Buffer | None = None,
+        skin: GpuSkin | None = None,
     ) -> moderngl.VertexArray:
-        """A vertex array binding this mesh's buffers (and `instances`, the per-instance matrices)
-        to `program`'s inputs, cached per (program, instance buffer)."""
-        key = (id(program), instances.glo if instances is not None else 0)
+        """A vertex array binding this mesh's buffers (and `instances`, the per-instance matrices;
+        `skin`, the joint influences) to `program`'s inputs, cached per (program, instance buffer,
+        skin buffers)."""
+        key = (id(program), instances.glo if instances is not None else 0, skin.joints.glo if skin is not None else 0)
         cached = self._vaos.get(key)
         if cached is not None:
             return cached[1]
@@ -80,6 +99,11 @@ class GpuMesh:
             if instances is None:
                 raise ValueError(f"the shader reads {INSTANCE_ATTRIBUTE} but no instance buffer was given")
             content.append((instances, "16f/i", INSTANCE_ATTRIBUTE))
+        for name, fmt in SKIN_ATTRIBUTES.items():
+            if program.get(name, None) is not None:
+                if skin is None:
+                    raise ValueError(f"the shader reads {name} but no skin was given")
+                content.append((skin.joints if name == "in_joints" else skin.weights, fmt, name))
         vao = ctx.vertex_array(program, content, index_buffer=self.index, index_element_size=4)
         self._vaos[key] = (program, vao)
         return vao
@@ -87,6 +111,11 @@ class GpuMesh:
     def forget_instances(self, buffer: moderngl.Buffer) -> None:
         """Release the vertex arrays that bind `buffer` (before it is released)."""
         for key in [k for k in self._vaos if k[1] == buffer.glo]:
+            self._vaos.pop(key)[1].release()
+
+    def forget_skin(self, joints: moderngl.Buffer) -> None:
+        """Release the vertex arrays that bind skin joint buffer `joints` (before it is released)."""
+        for key in [k for k in self._vaos if k[2] == joints.glo]:
             self._vaos.pop(key)[1].release()
 
     def release(self) -> None:
@@ -109,6 +138,8 @@ class MeshCache:
         self._entries: dict[str, GpuMesh] = {}
         #: How many uploads happened (first uploads and re-uploads), for tests and stats.
         self.uploads = 0
+        #: The skins drawn with these meshes.
+        self.skins = SkinCache(ctx, self)
 
     def get(self, key: str, mesh: MeshData) -> GpuMesh:
         """The GPU mesh for `key`, uploading `mesh` if it is new, another object, or of a new version."""
@@ -144,9 +175,15 @@ class MeshCache:
         return len(self._entries)
 
     def release(self) -> None:
+        self.skins.release()
         for entry in self._entries.values():
             entry.release()
         self._entries.clear()
+
+    def forget_skin(self, joints: moderngl.Buffer) -> None:
+        """Release every vertex array that binds skin joint buffer `joints`."""
+        for entry in self._entries.values():
+            entry.forget_skin(joints)
 
     def _upload(self, key: str, mesh: MeshData) -> GpuMesh:
         positions = _array(key, "positions", mesh.positions, 3, np.float32)
@@ -254,6 +291,115 @@ class InstanceCache:
             if buffer is not None:
                 self.meshes.forget_instances(buffer)
                 buffer.release()
+
+    def __len__(self) -> int:
+        return len(self._entries)
+
+    def release(self) -> None:
+        for entry in self._entries.values():
+            self._release(entry)
+        self._entries.clear()
+
+
+@dataclass(slots=True, eq=False)
+class GpuSkin:
+    """One skin on the GPU. joints, weights: the (N, 4) influence vertex buffers; buffer: the joint
+    records (storage buffer); version: the Skin.version they hold."""
+
+    source: Skin
+    version: int
+    joints: moderngl.Buffer
+    weights: moderngl.Buffer
+    buffer: moderngl.Buffer
+
+    def bind(self) -> None:
+        """Bind the joint records to SKIN_BINDING for the next draws."""
+        self.buffer.bind_to_storage_buffer(SKIN_BINDING)
+
+    def release(self) -> None:
+        for buffer in (self.joints, self.weights, self.buffer):
+            buffer.release()
+
+
+def joint_records(skin: Skin) -> np.ndarray:
+    """(J, JOINT_FLOATS) float32 the storage buffer's records of `skin` (see the module docstring)."""
+    from engine.scene.skel import dual_quaternions
+
+    matrices = np.asarray(skin.matrices, dtype=np.float64).reshape(-1, 4, 4)
+    bind = np.asarray(skin.geom_bind, dtype=np.float64)
+    out = np.zeros((len(matrices), JOINT_FLOATS), dtype=np.float32)
+    out[:, :16] = (matrices @ bind).transpose(0, 2, 1).reshape(-1, 16)  # column-major for GLSL
+    if skin.dual_quaternion and len(matrices):
+        real, dual, scale = dual_quaternions(matrices)
+        pre = np.tile(np.eye(4), (len(matrices), 1, 1))
+        pre[:, :3, :3] = scale
+        out[:, 16:20] = real
+        out[:, 20:24] = dual
+        out[:, 24:40] = (pre @ bind).transpose(0, 2, 1).reshape(-1, 16)
+    return out
+
+
+class SkinCache:
+    """Skin -> GpuSkin by Skin.key, on `ctx`; vertex arrays of `meshes` binding a skin's buffers are
+    released with them. Entries not drawn since the last :meth:`end_frame` are released there."""
+
+    def __init__(self, ctx: moderngl.Context, meshes: MeshCache) -> None:
+        self.ctx = ctx
+        self.meshes = meshes
+        self._entries: dict[str, GpuSkin] = {}
+        self._seen: set[str] = set()
+        self._warned: set[str] = set()
+        #: How many joint buffer writes happened (first uploads and pose changes), for tests and stats.
+        self.writes = 0
+
+    def get(self, skin: Skin, vertices: int) -> GpuSkin | None:
+        """The GPU copy of `skin`, its joints rewritten when its version changed; None when its
+        influences do not fit the `vertices` of the mesh drawn (the mesh is then drawn unskinned)."""
+        key = skin.key or f"#{id(skin)}"
+        self._seen.add(key)
+        entry = self._entries.get(key)
+        joints = np.asarray(skin.joints)
+        if joints.shape != (vertices, 4) or np.shape(skin.weights) != (vertices, 4) or not len(skin.matrices):
+            if key not in self._warned:
+                self._warned.add(key)
+                log.warning("%s: its skin's influences (%s) do not fit the mesh's %d vertices; drawn unskinned",
+                            key, "x".join(map(str, joints.shape)), vertices)
+            return None
+        if entry is not None and entry.source is not skin:
+            self._release(self._entries.pop(key))
+            entry = None
+        if entry is None:
+            records = joint_records(skin)
+            entry = GpuSkin(
+                skin, skin.version,
+                self.ctx.buffer(np.ascontiguousarray(joints, dtype=np.int32).tobytes()),
+                self.ctx.buffer(np.ascontiguousarray(skin.weights, dtype=np.float32).tobytes()),
+                self.ctx.buffer(records.tobytes()),
+            )
+            self._entries[key] = entry
+            self.writes += 1
+        elif entry.version != skin.version:
+            records = joint_records(skin)
+            if entry.buffer.size != records.nbytes:
+                entry.buffer.release()
+                entry.buffer = self.ctx.buffer(records.tobytes())
+            else:
+                entry.buffer.write(records.tobytes())
+            entry.version = skin.version
+            self.writes += 1
+        return entry
+
+    def end_frame(self) -> list[str]:
+        """Release the skins not drawn since the last call; returns their keys."""
+        gone = [key for key in self._entries if key not in self._seen]
+        for key in gone:
+            self._release(self._entries.pop(key))
+        self._seen.clear()
+        return gone
+
+    def _release(self, entry: GpuSkin) -> None:
+        self.meshes.forget_skin(entry.joints)
+        entry.release()
 
     def __len__(self) -> int:
         return len(self._entries)

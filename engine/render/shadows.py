@@ -188,6 +188,8 @@ def draw_bounds(draw: Draw, meshes: MeshCache, instances: InstanceCache) -> np.n
     if gpu.count == 0:
         return None
     lo, hi = gpu.bounds
+    if draw.skin is not None and draw.instances is None:
+        lo, hi = np.asarray(draw.skin.bounds, dtype=np.float64)  # the posed mesh, in skeleton space
     if draw.instances is None:
         corners = np.array([[x, y, z, 1.0] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
         world = corners @ draw.world.T
@@ -469,10 +471,11 @@ def draw_depth(gpu: RenderContext, binder: gbuffer.MaterialBinder, frame: FrameD
     if instanced:
         assert draw.instances is not None
         batch = gpu.instances.get(draw.instance_key, draw.instances, draw.instance_version)
+    skin, skinned = gbuffer.bind_skin(gpu.meshes, draw)
     for first, count, material in gbuffer.group_ranges(gpu_mesh, draw):
         if gbuffer.is_transparent(material, draw.mesh):
             continue
-        defines: dict[str, DefineValue] = {"INSTANCED": instanced}
+        defines: dict[str, DefineValue] = {"INSTANCED": instanced, **skinned}
         bound = None
         if float(material.opacity_threshold) > 0.0:
             bound = binder.bind(material, frame, ("opacity",))
@@ -483,7 +486,7 @@ def draw_depth(gpu: RenderContext, binder: gbuffer.MaterialBinder, frame: FrameD
         if bound is not None:
             bound.apply_opacity(program)
         if batch is None:
-            gpu_mesh.vertex_array(gpu.ctx, program).render(moderngl.TRIANGLES, vertices=count, first=first)
+            gpu_mesh.vertex_array(gpu.ctx, program, skin=skin).render(moderngl.TRIANGLES, vertices=count, first=first)
             continue
         for buffer, n in ((batch.buffer, batch.positive), (batch.mirrored, batch.count - batch.positive)):
             if buffer is not None and n > 0:
@@ -492,18 +495,22 @@ def draw_depth(gpu: RenderContext, binder: gbuffer.MaterialBinder, frame: FrameD
 
 
 def depth_sources() -> list[tuple[str, dict[str, DefineValue]]]:
-    """The stage files of the programs draw_depth draws with: a save of one redraws the maps."""
-    return [(name, {"INSTANCED": instanced}) for instanced in (False, True) for name in (VERTEX, FRAGMENT)]
+    """The stage files of the programs draw_depth draws with: a save of one redraws the maps (the
+    skinned variant names shaders/common/skinning.glsl, which the others do not include)."""
+    out: list[tuple[str, dict[str, DefineValue]]] = [
+        (name, {"INSTANCED": instanced}) for instanced in (False, True) for name in (VERTEX, FRAGMENT)]
+    return out + [(VERTEX, {"INSTANCED": False, "SKINNED": True, "SKIN_DUAL_QUATERNION": False})]
 
 
 def draw_signature(draw: Draw) -> bytes:
     """Bytes that change whenever what `draw` casts would: its mesh (and version), instances,
-    world matrix, and what of its materials decides where it casts (opacity, its threshold and
-    texture, transmission)."""
+    world matrix, its skin's pose (Skin.version: a skeleton that moved is a moved caster), and what
+    of its materials decides where it casts (opacity, its threshold and texture, transmission)."""
     materials = [draw.material, *(draw.materials or [])]
     cut = [(m.opacity, m.opacity_threshold, m.transmission, m.textures.get("opacity")) for m in materials]
+    skin = None if draw.skin is None else (draw.skin.key, id(draw.skin), draw.skin.version)
     key = repr((draw.mesh_key, id(draw.mesh), draw.mesh.version, draw.instance_key, id(draw.instances),
-                draw.instance_version, cut)).encode()
+                draw.instance_version, cut, *(() if skin is None else (skin,)))).encode()
     return key + b"|" + np.ascontiguousarray(draw.world).tobytes()
 
 

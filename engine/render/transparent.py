@@ -26,7 +26,8 @@ or SSR, which see only the G-buffer), with its material read as the G-buffer rea
   the piece's box), blurred by the roughness. Glass
   seen through glass shows the first copy (no glass in it).
 
-Transparent surfaces cast no shadows (shadows.draw_depth skips them) and write no depth, so SSR
+Skinned pieces (a Draw with a Skin) are posed by the SKINNED variant of gbuffer.vert, as in the
+G-buffer. Transparent surfaces cast no shadows (shadows.draw_depth skips them) and write no depth, so SSR
 and SSAO do not see them.
 """
 
@@ -175,11 +176,12 @@ class TransparentPass(Pass):
                     continue
                 bound = self.binder.bind(piece.material, frame)
                 instanced = draw.instances is not None
+                skin, skinned = gbuffer.bind_skin(self.gpu.meshes, draw)
                 program = self.shaders.program(
                     VERTEX, FRAGMENT,
                     {**gbuffer.defines(mesh.has_uvs, mesh.has_tangents, instanced, bound.layout,
                                        vertex_color=bool(piece.material.vertex_color) and mesh.has_colors),
-                     **defines},
+                     **defines, **skinned},
                 )
                 for i, (name, texture) in enumerate(textures):
                     texture.use(first_unit + i)  # type: ignore[attr-defined]
@@ -201,7 +203,8 @@ class TransparentPass(Pass):
                     ctx.enable(moderngl.CULL_FACE)
                 if draw.instances is None:
                     ctx.front_face = "ccw" if det > 0 else "cw"
-                    mesh.vertex_array(ctx, program).render(moderngl.TRIANGLES, vertices=piece.count, first=piece.first)
+                    mesh.vertex_array(ctx, program, skin=skin).render(
+                        moderngl.TRIANGLES, vertices=piece.count, first=piece.first)
                 else:
                     batch = self.gpu.instances.get(draw.instance_key, draw.instances, draw.instance_version)
                     for buffer, n, sign in ((batch.buffer, batch.positive, 1.0),

@@ -31,8 +31,10 @@ What is sampled, by kind:
 - ``material``: any input of a Shader below a bound Material (colours, roughness, a texture's file):
   the Material is read again and updated in place; textures are decoded once per file.
 
-Skinned meshes are the AnimationSystem's next step (engine/systems/skinning.py); this module
-reports what it found (:meth:`Animator.summary`) for ``speculum check``.
+- ``skeleton``: the SkelAnimations skinned meshes play are counted here, and posed by the
+  AnimationSystem's next step (engine/systems/skinning.py).
+
+:attr:`Animator.summary` is what ``speculum check`` reports.
 """
 
 from __future__ import annotations
@@ -57,7 +59,7 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 #: The kinds of time-varying attributes, in the order reports list them.
-KINDS = ("transform", "visibility", "camera", "light", "mesh", "instancer", "material", "other")
+KINDS = ("transform", "visibility", "camera", "light", "mesh", "instancer", "material", "skeleton", "other")
 
 #: The components a time code may change (a prim's other components, its camera's effect settings
 #: and its scripts, are the user's and the scripts' to change while it plays).
@@ -215,6 +217,7 @@ class Animator:
                     counts["material"] += varying
                     prims += 1
                     materials.append(key)
+            counts["skeleton"] += self._skeleton_attributes()
         self._rows = np.asarray(rows, dtype=np.int64)
         self._stacks = [group.done() for group in stacks.values()]
         self._xformables = xformables
@@ -225,6 +228,20 @@ class Animator:
         self.last_time = None
         self.summary = AnimationSummary({k: counts[k] for k in KINDS if counts[k]}, prims, start, end, rate)
         return self.summary
+
+    def _skeleton_attributes(self) -> int:
+        """Time-varying attributes of the SkelAnimations the scene's skins play (they make no entity;
+        engine/systems/skinning.py poses the skins)."""
+        from engine.components.render import Skin
+
+        animations = {skin.binding.animation for _, skin in self.world.get_component(Skin)
+                      if skin.binding is not None and skin.binding.animation}
+        count = 0
+        for path in sorted(animations):
+            prim = self.loaded.stage.GetPrimAtPath(path)
+            if prim:
+                count += sum(1 for a in prim.GetAuthoredAttributes() if a.ValueMightBeTimeVarying())
+        return count
 
     @staticmethod
     def _prim_kinds(prim: Any) -> list[str]:
@@ -317,7 +334,8 @@ class Animator:
 
         world, loaded, stage = self.world, self.loaded, self.loaded.stage
         problems = Problems()
-        converter = Converter(stage, world, code, loaded.up_axis, loaded.meters_per_unit, problems, loaded.catalog)
+        converter = Converter(stage, world, code, loaded.up_axis, loaded.meters_per_unit, problems, loaded.catalog,
+                              loaded.subdivision_level, loaded.refiners)
         walker = _Walker(converter)
         result = ReloadResult()
         meshes, materials = dict(world.meshes), dict(world.materials)

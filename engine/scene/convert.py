@@ -15,6 +15,7 @@ Per prim type:
   material inside an instance; its UsdPreviewSurface read once per key), else the gprim's
   ``displayColor`` attribute path, else DEFAULT_MATERIAL.
   GeomSubsets of the ``materialBind`` family give MeshData.groups and MeshRenderer.materials.
+  A Mesh a UsdSkel skeleton deforms gets a Skin too (engine/scene/skel.py).
 - Camera -> Camera plus the default effect settings with the prim's ``engine:`` overrides.
 - DistantLight -> DirectionalLight; DomeLight -> Environment (of several, one: lights.DomeChoice); other
   lights warn (engine/scene/lights.py).
@@ -42,6 +43,8 @@ from engine.scene.materialx import MaterialXReader, referenced_document, usd_sur
 from engine.scene.mdl import mdl_surface_shader, read_mdl
 from engine.scene.mesh import MeshRead, read_mesh
 from engine.scene.problems import Problems
+from engine.scene.skel import SkelScene
+from engine.scene.subdiv import RefinerCache
 from engine.scene.textures import Textures
 from engine.scene.usd_text import safe_text
 from engine.settings import Catalog
@@ -71,8 +74,15 @@ class Converter:
         meters_per_unit: float,
         problems: Problems,
         catalog: Catalog,
+        subdivision_level: int | None = None,
+        refiners: RefinerCache | None = None,
     ) -> None:
         self.stage = stage
+        #: The level of every subdivision surface (None: the prim's engine:subdivision:level, else
+        #: the default rule of engine/scene/subdiv.py), and the refinement topology shared by meshes
+        #: (pass a LoadedScene's to re-convert a mesh whose points changed without refining again).
+        self.subdivision_level = subdivision_level
+        self.refiners = refiners if refiners is not None else RefinerCache()
         #: The settings types a camera gets (engine/settings.py).
         self.catalog = catalog
         self.world = world
@@ -92,6 +102,8 @@ class Converter:
         self.meshes: dict[str, MeshRead | None] = {}
         #: prim paths of the cameras converted, in order
         self.cameras: list[str] = []
+        #: The UsdSkel bindings of the stage, found when a mesh asks (engine/scene/skel.py)
+        self.skel = SkelScene(stage, time, problems)
 
     # -- dispatch -----------------------------------------------------------------------------------
 
@@ -127,6 +139,10 @@ class Converter:
             renderer = self.mesh_renderer(prim, visible)
             if renderer is not None:
                 result.components.append(renderer)
+                mesh_read = self.meshes.get(renderer.mesh)
+                skin = self.skel.skin(prim, mesh_read) if mesh_read is not None else None  # UsdSkel: skel.py
+                if skin is not None:
+                    result.components.append(skin)
         elif is_camera:
             self.cameras.append(path)
             result.components.append(read_camera(prim, self.time, self.meters_per_unit, self.problems))
@@ -203,15 +219,7 @@ class Converter:
         read: MeshRead | None
         if source.IsA(UsdGeom.Mesh):
             read = read_mesh(UsdGeom.Mesh(source), self.time, self.problems, uv_set, [f for _, f in subsets] or None,
-                             colors)
-            if read is not None and read.scheme != "none":
-                self.problems.once(
-                    ("subdivision", read.scheme),
-                    f"{prim.GetPath()}: subdivisionScheme = {read.scheme!r}: subdivision surfaces are drawn as "
-                    "their control cage (this is the first such mesh)",
-                    str(prim.GetPath()),
-                    f"subdivision {read.scheme}",
-                )
+                             colors, self.subdivision_level, self.refiners)
         else:
             data = primitives.tessellate(source, self.time, self.problems)
             read = MeshRead(data, "none", False) if len(data.indices) else None

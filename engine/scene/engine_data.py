@@ -14,6 +14,8 @@ Names under the namespace:
 - ``engine:<id>:<param>``: a parameter of the prim's script ``<id>``, kept with its attribute name
   and value as USD gives it (a relationship gives its target paths as strings) in
   ``ScriptSpec.params``; the script registry checks names and types against the script's class.
+- ``engine:subdivision:level`` (int) on a Mesh: the level its subdivision surface is refined to
+  (engine/scene/subdiv.py; 0 draws the cage).
 - ``engine:light:shadows`` (bool) and ``engine:light:range`` (metres) on a light: whether it casts
   shadows (otherwise the renderer's budget decides) and how far it reaches (otherwise its
   intensity decides); read by engine/scene/lights.py.
@@ -31,7 +33,7 @@ from __future__ import annotations
 import re
 from typing import Any
 
-from pxr import Usd, UsdLux
+from pxr import Usd, UsdGeom, UsdLux
 
 from engine.components.scene import ScriptSpec
 from engine.scene import read
@@ -73,6 +75,8 @@ def read_engine_data(
         parts = short.split(":")
         if short == "scripts":
             continue
+        if short == "subdivision:level" and prim.IsA(UsdGeom.Mesh):
+            continue  # read by engine/scene/mesh.py (engine/scene/subdiv.py)
         if parts[0] in catalog and len(parts) == 2:
             if not is_camera:
                 problems.warn(

@@ -51,7 +51,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from pxr import Sdf, Tf, Usd, UsdGeom, UsdShade
+from pxr import Sdf, Tf, Usd, UsdGeom, UsdShade, UsdSkel
 
 from engine.components.render import MeshRenderer, PointInstances
 from engine.components.scene import Prim
@@ -62,6 +62,7 @@ from engine.scene.layers import LayerError, open_error, preflight
 from engine.scene.lights import dome_pole_rotation, is_dome
 from engine.scene.materialx import DocumentUse
 from engine.scene.problems import Problem, Problems
+from engine.scene.subdiv import RefinerCache
 from engine.scene.usd_text import safe_text
 from engine.scene.xform import compose, compose_many, decompose, decompose_many, stage_correction
 from engine.settings import Catalog, default_catalog
@@ -105,6 +106,10 @@ class LoadedScene:
     documents: the MaterialX documents (.mtlx) materials were read from -> what was read from each
     (engine/scene/materialx.py), for hot reload to watch and re-read.
     catalog: the settings schema camera settings were read with (reused by hot reload).
+    subdivision_level: load_scene's global subdivision level (None: per prim), for hot reload to reuse;
+    subdivided: mesh key -> (scheme, level) of every subdivision surface read (level 0: its cage);
+    refiners: the refinement topology the load built (engine/scene/subdiv.py; trimmed to its
+    keep_bytes), for hot reload and animation to re-place points without refining again.
     """
 
     stage: Any
@@ -121,6 +126,9 @@ class LoadedScene:
     failed_textures: list[Path] = field(default_factory=list)
     documents: dict[Path, DocumentUse] = field(default_factory=dict)
     catalog: Catalog = field(default_factory=default_catalog)
+    subdivision_level: int | None = None
+    subdivided: dict[str, tuple[str, int]] = field(default_factory=dict)
+    refiners: RefinerCache = field(default_factory=RefinerCache)
 
     @property
     def warnings(self) -> list[str]:
@@ -138,7 +146,11 @@ METERS_PER_UNIT = (1e-9, 1e16)
 
 
 def load_scene(
-    path: str | Path, world: World, camera: str | None = None, catalog: Catalog | None = None
+    path: str | Path,
+    world: World,
+    camera: str | None = None,
+    catalog: Catalog | None = None,
+    subdivision_level: int | None = None,
 ) -> LoadedScene:
     """Open the USD file at `path` and spawn its prims as entities of `world`.
 
@@ -146,6 +158,8 @@ def load_scene(
     in traversal order, or makes one framing the scene (DEFAULT_CAMERA) when it has none.
     `catalog`: the settings types cameras get and ``engine:<key>:<field>`` addresses (default: the
     built-in pipeline's, engine.settings.default_catalog).
+    `subdivision_level`: the level every subdivision surface is refined to (0 draws the cages),
+    overriding the prims' ``engine:subdivision:level`` and the default rule (engine/scene/subdiv.py).
     The file is read as it is on disk now, even when this process has it open already (its layers
     are reloaded, which also refreshes other stages sharing them).
     Raises SceneError for a missing or unreadable file, a syntax error (message
@@ -192,7 +206,7 @@ def load_scene(
         time_code = Usd.TimeCode.EarliestTime()
 
     catalog = catalog if catalog is not None else default_catalog()
-    converter = Converter(stage, world, time_code, up_axis, meters_per_unit, problems, catalog)
+    converter = Converter(stage, world, time_code, up_axis, meters_per_unit, problems, catalog, subdivision_level)
     walker = _Walker(converter)
     if usd_log.HAVE_TRAP:
         with usd_log.capture() as walking:
@@ -222,6 +236,10 @@ def load_scene(
         failed_textures=converter.textures.failed_files,
         documents=converter.mtlx.uses,
         catalog=catalog,
+        subdivision_level=subdivision_level,
+        subdivided={key: (read.scheme, read.level) for key, read in converter.meshes.items()
+                    if read is not None and read.scheme != "none"},
+        refiners=converter.refiners.trim(),
     )
 
 
@@ -263,7 +281,10 @@ def _layer_files(stage: Any) -> list[Path]:
 # -- the walk -----------------------------------------------------------------------------------
 
 
-_SILENTLY_SKIPPED = (UsdShade.Material, UsdShade.NodeGraph, UsdShade.Shader, UsdGeom.Subset)
+#: Prims that make no entity and need no word: shading networks, subsets, and the UsdSkel prims a
+#: skinned mesh reads through its binding (engine/scene/skel.py).
+_SILENTLY_SKIPPED = (UsdShade.Material, UsdShade.NodeGraph, UsdShade.Shader, UsdGeom.Subset, UsdSkel.Animation,
+                     UsdSkel.BlendShape)
 _HIDDEN_PURPOSES = ("guide", "proxy")
 _IDENTITY = np.eye(4)
 

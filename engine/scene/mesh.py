@@ -30,8 +30,18 @@ whole mesh (no Python loop per face).
   so each subset's are contiguous, in the order given, and ``MeshData.groups`` holds (first
   triangle, count) per subset, plus a last group for the faces in no subset when there are any.
   A face listed by two subsets goes to the first.
-- Subdivision surfaces (``subdivisionScheme`` other than ``none``) are drawn as their control cage;
-  :attr:`MeshRead.scheme` says which scheme, for the caller to warn once per scheme.
+- Subdivision surfaces (``subdivisionScheme`` ``catmullClark``, ``loop``, ``bilinear``) are refined
+  before everything else (engine/scene/subdiv.py: uniform refinement to a level, vertices on the
+  limit surface, normals from it, creases, corners, holes, interpolateBoundary,
+  faceVaryingLinearInterpolation), so triangulation, UVs, tangents, subsets, colours and the weld
+  work on the refined faces; each refined face remembers its cage face, for GeomSubsets and
+  ``uniform`` primvars. The level: `subdivision_level` when given (a global override), else the
+  prim's ``engine:subdivision:level`` (int, 0..8; 0 draws the cage), else subdiv.default_level's
+  rule. Loop on a mesh with non-triangle faces warns and uses Catmull-Clark. Creases or corners
+  that do not fit the mesh are dropped with one warning; the mesh is still drawn.
+  :attr:`MeshRead.scheme` and :attr:`MeshRead.level` say what was done; :attr:`MeshRead.refined`
+  keeps what :func:`refined_vertices` needs to place new points (animation) without refining the
+  topology again.
 - Degenerate meshes are not drawn, with a warning naming the prim: no points or faces, NaN or
   infinite points, index arrays that disagree or reach outside the points.
 """
@@ -45,18 +55,23 @@ import numpy as np
 from pxr import Sdf, UsdGeom
 
 from engine.components.render import MeshData
+from engine.scene import read, subdiv
 from engine.scene.problems import Problems
+from engine.scene.subdiv import Refiner, RefinerCache
 
 
 @dataclass(slots=True)
 class MeshRead:
     """A converted mesh: `data`, the subdivision scheme it was authored with (``none`` for a
     polygonal mesh), and how many of `data.groups` are the given subsets (the rest: one last group
-    for faces in no subset, when `rest_group`)."""
+    for faces in no subset, when `rest_group`). `level`: the subdivision level it was refined to
+    (0: drawn as authored); `refined`: for a refined one, what refined_vertices needs."""
 
     data: MeshData
     scheme: str
     rest_group: bool
+    level: int = 0
+    refined: Refined | None = None
 
 
 def read_mesh(
@@ -66,12 +81,16 @@ def read_mesh(
     uv_set: str | None = None,
     subsets: list[np.ndarray] | None = None,
     colors: tuple[str | None, str | None] | None = None,
+    subdivision_level: int | None = None,
+    refiners: RefinerCache | None = None,
 ) -> MeshRead | None:
     """Triangulated MeshData of UsdGeom.Mesh `mesh` at Usd.TimeCode `time`, or None (with a
     warning) when it has nothing drawable or its data is broken. `uv_set`: the UV primvar the
     bound material reads. `subsets`: face indices of each GeomSubset with its own material.
     `colors`: (colour primvar, opacity primvar) to read per vertex into MeshData.colors (a float3
-    and a float primvar, any interpolation; an absent one reads as 1)."""
+    and a float primvar, any interpolation; an absent one reads as 1). `subdivision_level`: the
+    level of every subdivision surface (0..8, 0 the cage), overriding the prim's and the default
+    rule. `refiners`: where refinement topology is kept between meshes (a load's; None: a new one)."""
     path = str(mesh.GetPath())
     try:
         points = _array(mesh.GetPointsAttr(), time, 3)
@@ -112,12 +131,31 @@ def read_mesh(
     if small:
         problems.warn(f"{path}.faceVertexCounts: {small} face(s) with fewer than 3 vertices skipped", path)
     holes = mesh.GetHoleIndicesAttr().Get(time)
+    hole = np.zeros(counts.size, dtype=bool)
     if holes:
         hole_ids = np.asarray(holes, dtype=np.int64)
-        keep[hole_ids[(hole_ids >= 0) & (hole_ids < counts.size)]] = False
+        hole[hole_ids[(hole_ids >= 0) & (hole_ids < counts.size)]] = True
+    valid = keep.copy()
+    keep &= ~hole
     if not keep.any():
         problems.warn(f"{path}: mesh has no face with 3 or more vertices; not drawn", path)
         return None
+
+    # Subdivision: the refined faces replace the cage from here on (see the module docstring).
+    cage_points, cage_counts, cage_corners = points, counts, corners
+    scheme = str(mesh.GetSubdivisionSchemeAttr().Get(time))
+    left_handed = mesh.GetOrientationAttr().Get(time) == UsdGeom.Tokens.leftHanded
+    surface: _Surface | None = None
+    level = 0
+    if scheme in subdiv.SCHEMES:
+        surface = _subdivide(mesh, time, problems, scheme, points, counts, corners, valid, hole,
+                             subdivision_level, refiners if refiners is not None else RefinerCache())
+        level = 0 if surface is None else surface.refiner.level
+    if surface is not None:
+        points = surface.positions
+        counts = surface.refiner.counts
+        corners = surface.refiner.indices
+        keep = ~surface.refiner.hole
 
     # Fan triangles over the kept faces, as indices into the original face-corner array.
     starts = np.cumsum(counts) - counts
@@ -127,7 +165,7 @@ def read_mesh(
     tri_start = np.repeat(starts[keep], fan)
     k = np.arange(n_triangles) - np.repeat(np.cumsum(fan) - fan, fan)
     triangles = np.stack([tri_start, tri_start + k + 1, tri_start + k + 2], axis=1)
-    if mesh.GetOrientationAttr().Get(time) == UsdGeom.Tokens.leftHanded:
+    if left_handed:
         triangles = triangles[:, [0, 2, 1]]
 
     # Which kept face each triangle and each kept corner belongs to (0 .. kept faces - 1).
@@ -136,7 +174,8 @@ def read_mesh(
     groups: list[tuple[int, int]] | None = None
     rest_group = False
     if subsets:
-        order, groups, rest_group = _group_triangles(path, kept_faces[tri_face], counts.size, subsets, problems)
+        cage_face = kept_faces[tri_face] if surface is None else surface.origin[kept_faces[tri_face]]
+        order, groups, rest_group = _group_triangles(path, cage_face, cage_counts.size, subsets, problems)
         triangles = triangles[order]
         tri_face = tri_face[order]
     faces = (tri_face, corner_face)
@@ -158,23 +197,27 @@ def read_mesh(
             bad = int((~np.isfinite(numbers)).sum())
             problems.warn(f"{path}.{what}: {bad} of its values are NaN or infinite; ignored", path)
             return None
-        flat = _per_corner(numbers, interpolation, counts, corners, len(points), width)
+        if surface is None:
+            flat = _per_corner(numbers, interpolation, counts, corners, len(points), width)
+        else:
+            flat = surface.per_corner(numbers, interpolation, width)
         if flat is None:
             problems.warn(
                 f"{path}.{what}: {len(values)} values do not fit {interpolation!r} interpolation "
-                f"({len(points)} points, {counts.size} faces, {corners.size} face corners); ignored",
+                f"({len(cage_points)} points, {cage_counts.size} faces, {cage_corners.size} face corners); ignored",
                 path,
             )
             return None
         return flat[corner_kept]
 
-    scheme = str(mesh.GetSubdivisionSchemeAttr().Get(time))
     normals: np.ndarray | None = None
     authored = _authored_normals(mesh, time) if scheme == "none" else None
     if authored is not None:
         values, interpolation, what = authored
         normals = per_corner(values, interpolation, what, 3)
-    if normals is None:
+    if surface is not None:
+        normals = surface.normals[corner_kept] * (-1.0 if left_handed else 1.0)
+    elif normals is None:
         normals = _smooth_normals(points, point_of_corner, indices, faces)
     else:
         length = np.linalg.norm(normals, axis=1)
@@ -207,7 +250,7 @@ def read_mesh(
                 vertex_colors[:, columns] = np.clip(found.reshape(len(positions), width), 0.0, None)
         vertex_colors[:, 3] = np.clip(vertex_colors[:, 3], 0.0, 1.0)
 
-    data = weld(MeshData(
+    data, first = _weld(MeshData(
         positions=np.ascontiguousarray(positions, dtype=np.float32),
         normals=np.ascontiguousarray(normals, dtype=np.float32),
         indices=np.ascontiguousarray(indices, dtype=np.uint32),
@@ -216,17 +259,52 @@ def read_mesh(
         groups=groups,
         colors=None if vertex_colors is None else np.ascontiguousarray(vertex_colors, dtype=np.float32),
     ))
-    return MeshRead(data, scheme, rest_group)
+    refined = None
+    if surface is not None:
+        corner_of_vertex = np.flatnonzero(corner_kept)
+        refined = Refined(surface.refiner, corner_of_vertex if first is None else corner_of_vertex[first],
+                          left_handed)
+    return MeshRead(data, scheme, rest_group, level, refined)
+
+
+@dataclass(frozen=True, slots=True)
+class Refined:
+    """What re-placing a subdivision surface's vertices needs (see refined_vertices): its Refiner,
+    the refined face corner each MeshData vertex came from (N,), and whether normals are negated
+    (a leftHanded mesh)."""
+
+    refiner: Refiner
+    corner_of_vertex: np.ndarray
+    flip: bool
+
+
+def refined_vertices(read: MeshRead, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(positions (N, 3), unit normals (N, 3)), float32, of `read`'s MeshData vertices for new cage
+    `points` of the same topology (an animated subdivision surface): only the stencils are applied.
+    Tangents and the weld are not redone (two vertices welded because they coincided stay one)."""
+    if read.refined is None:
+        raise ValueError("not a subdivision surface")
+    refined = read.refined
+    limit, normals = refined.refiner.refine_points(points)
+    corner = refined.corner_of_vertex
+    positions = limit[refined.refiner.indices[corner]]
+    normal = normals[corner] * (-1.0 if refined.flip else 1.0)
+    return np.ascontiguousarray(positions, dtype=np.float32), np.ascontiguousarray(normal, dtype=np.float32)
 
 
 def weld(mesh: MeshData) -> MeshData:
     """`mesh` with the vertices that are bit-identical in every attribute (position, normal, UV,
     tangent, colour) merged into one, kept in the order of their first appearance; triangles, groups and
     what is drawn are unchanged."""
+    return _weld(mesh)[0]
+
+
+def _weld(mesh: MeshData) -> tuple[MeshData, np.ndarray | None]:
+    """(weld(mesh), the index in `mesh` of each kept vertex; None when nothing was merged)."""
     columns = [mesh.positions, mesh.normals] + [a for a in (mesh.uvs, mesh.tangents, mesh.colors) if a is not None]
     table = np.ascontiguousarray(np.concatenate([np.asarray(c, dtype=np.float32) for c in columns], axis=1))
     if not len(table):
-        return mesh
+        return mesh, None
     words = table.view(np.uint32)
     # Rows are grouped by a 64-bit hash of their bits (sorting integers is far quicker than sorting
     # 48-byte rows), then checked bit for bit; on a collision, grouped by the rows themselves.
@@ -239,7 +317,7 @@ def weld(mesh: MeshData) -> MeshData:
         _, first, group = np.unique(rows, return_index=True, return_inverse=True)
         group = group.ravel()
     if len(first) == len(words):
-        return mesh  # nothing shared
+        return mesh, None  # nothing shared
     order = np.argsort(first)  # the groups by first appearance
     rank = np.empty_like(order)
     rank[order] = np.arange(len(order))
@@ -258,7 +336,7 @@ def weld(mesh: MeshData) -> MeshData:
         colors=kept(mesh.colors),
         groups=mesh.groups,
         version=mesh.version,
-    )
+    ), keep
 
 
 def _groups(key: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -291,6 +369,152 @@ def _array(attr: Any, time: Any, width: int) -> np.ndarray:
         authored = type(value).__name__
         raise _WrongType(f"{attr.GetPath()} holds a {authored} value, not {expected} as {attr.GetTypeName()} needs")
     return array
+
+
+#: The per-prim level attribute, as USD tools and as Blender's exporter write it.
+LEVEL_ATTRIBUTES = ("engine:subdivision:level", "userProperties:engine:subdivision:level")
+
+
+@dataclass(slots=True)
+class _Surface:
+    """A refined subdivision surface during read_mesh: the refiner, limit positions (V, 3) and
+    normals per refined corner (C, 3), the cage face of each refined face, and what refining a
+    primvar needs (the valid cage faces: sizes, corners, which authored corners they are)."""
+
+    refiner: Refiner
+    positions: np.ndarray
+    normals: np.ndarray
+    origin: np.ndarray
+    cage_counts: np.ndarray
+    cage_corners: np.ndarray
+    corner_valid: np.ndarray
+    n_points: int
+    n_faces: int
+    fvar_rule: str
+    refiners: RefinerCache
+
+    def per_corner(self, numbers: np.ndarray, interpolation: str, width: int) -> np.ndarray | None:
+        """(refined corners, width) values of a primvar (its flat values), or None when the count
+        does not fit the interpolation."""
+        array = np.asarray(numbers, dtype=np.float64).reshape(-1, width)
+        n = len(array)
+        r = self.refiner
+        if interpolation == UsdGeom.Tokens.constant and n >= 1:
+            return np.repeat(array[:1], r.indices.size, axis=0)
+        if interpolation == UsdGeom.Tokens.uniform and n == self.n_faces:
+            return array[np.repeat(self.origin, r.counts)]
+        if interpolation == UsdGeom.Tokens.vertex and n == self.n_points:
+            return r.refine_vertex(array)[r.indices]
+        if interpolation == UsdGeom.Tokens.varying and n == self.n_points:
+            return self.face_varying(array[self.cage_corners], "all")
+        if interpolation == UsdGeom.Tokens.faceVarying and n == self.corner_valid.size:
+            return self.face_varying(array[self.corner_valid], self.fvar_rule)
+        return None
+
+    def face_varying(self, values: np.ndarray, rule: str) -> np.ndarray:
+        """(refined corners, W) of per-cage-corner `values` (valid faces' corners) under
+        faceVaryingLinearInterpolation `rule` (engine/scene/subdiv.py's docstring)."""
+        r = self.refiner
+        cache = self.refiners
+        n = len(values)
+        if rule == "all" or r.scheme == "bilinear":
+            linear = cache.get(self.cage_counts, np.arange(n), n, r.scheme, r.level, linear=True, normals=False)
+            return linear.refine_vertex(values)[linear.indices]
+        # the face-varying topology: corners of one vertex with bit-identical values share a value
+        words = np.concatenate([self.cage_corners[:, None].astype(np.uint64),
+                                np.ascontiguousarray(values).view(np.uint64)], axis=1)
+        key = np.zeros(len(words), dtype=np.uint64)
+        for column in words.T:
+            key = (key ^ column) * np.uint64(0x100000001B3)
+        first, ids = _groups(key)
+        if not np.array_equal(words[first[ids]], words):  # a hash collision: group by the rows
+            _, first, ids = np.unique(words, axis=0, return_index=True, return_inverse=True)
+            ids = ids.ravel()
+        vertex_of_value = self.cage_corners[first]
+        pinned = None
+        boundary = {"none": "edgeOnly", "boundaries": "pinBoundary"}.get(rule, "edgeAndCorner")
+        if rule in ("cornersPlus1", "cornersPlus2"):  # where 3 or more regions meet
+            regions = np.bincount(vertex_of_value, minlength=self.n_points)
+            pinned = regions[vertex_of_value] >= 3
+        smooth = cache.get(self.cage_counts, ids, len(first), r.scheme, r.level, None, boundary, None, pinned,
+                           normals=False)
+        return smooth.refine_vertex(values[first])[smooth.indices]
+
+
+def _subdivide(
+    mesh: Any,
+    time: Any,
+    problems: Problems,
+    scheme: str,
+    points: np.ndarray,
+    counts: np.ndarray,
+    corners: np.ndarray,
+    valid: np.ndarray,
+    hole: np.ndarray,
+    override: int | None,
+    refiners: RefinerCache,
+) -> _Surface | None:
+    """The refined surface of a subdivision mesh (validated cage data), or None at level 0."""
+    path = str(mesh.GetPath())
+    cage_counts = counts[valid]
+    corner_valid = np.repeat(valid, counts)
+    cage_corners = corners[corner_valid]
+    if scheme == "loop" and (cage_counts != 3).any():
+        problems.warn(
+            f"{path}: subdivisionScheme = 'loop' needs a triangle mesh, and {int((cage_counts != 3).sum())} of its "
+            f"{cage_counts.size} faces are not triangles; refined with catmullClark instead",
+            path,
+        )
+        scheme = "catmullClark"
+    level = _subdivision_level(mesh, time, problems, scheme, cage_counts, cage_corners, points, override)
+    if level == 0:
+        return None
+    arrays = []
+    for attr, kind in ((mesh.GetCreaseIndicesAttr(), np.int64), (mesh.GetCreaseLengthsAttr(), np.int64),
+                       (mesh.GetCreaseSharpnessesAttr(), np.float64), (mesh.GetCornerIndicesAttr(), np.int64),
+                       (mesh.GetCornerSharpnessesAttr(), np.float64)):
+        value = read.get(attr, time, problems)
+        try:
+            arrays.append(None if value is read.MISSING else np.asarray(value, dtype=kind).ravel())
+        except (TypeError, ValueError):
+            arrays.append(np.array([-1]))  # reported as out of range below
+    sharpness, bad = subdiv.read_sharpness(len(points), *arrays)
+    if bad:
+        problems.warn(f"{path}: {'; '.join(bad)}; those creases or corners are ignored", path)
+    boundary = read.token(mesh.GetInterpolateBoundaryAttr(), time, problems, "edgeAndCorner", subdiv.BOUNDARY_RULES)
+    fvar = read.token(mesh.GetFaceVaryingLinearInterpolationAttr(), time, problems, "cornersPlus1", subdiv.FVAR_RULES)
+    refiner = refiners.get(cage_counts, cage_corners, len(points), scheme, level, sharpness, boundary, hole[valid])
+    positions, normals = refiner.refine_points(points)
+    origin = np.flatnonzero(valid)[refiner.parent]
+    return _Surface(refiner, positions, normals, origin, cage_counts, cage_corners, corner_valid, len(points),
+                    counts.size, fvar, refiners)
+
+
+def _subdivision_level(mesh: Any, time: Any, problems: Problems, scheme: str, counts: np.ndarray,
+                       corners: np.ndarray, points: np.ndarray, override: int | None) -> int:
+    """The level to refine to: `override`, else the prim's LEVEL_ATTRIBUTES, else the default rule;
+    an asked-for level whose mesh would have more than subdiv.FACE_LIMIT faces is lowered (warned)."""
+    level: int | None = None
+    if override is not None:
+        level = min(max(int(override), 0), subdiv.MAX_LEVEL)
+    else:
+        prim = mesh.GetPrim()
+        for name in LEVEL_ATTRIBUTES:
+            attr = prim.GetAttribute(name)
+            if attr and attr.HasAuthoredValue():
+                default = subdiv.default_level(scheme, counts, corners, points)
+                level = int(read.number(attr, time, problems, default, ge=0, le=subdiv.MAX_LEVEL, kind="int"))
+                break
+    if level is None:
+        return subdiv.default_level(scheme, counts, corners, points)
+    asked = level
+    while level > 0 and corners.size * 4 ** (level - 1) > subdiv.FACE_LIMIT:
+        level -= 1
+    if level < asked:
+        path = str(mesh.GetPath())
+        problems.warn(f"{path}: subdivision level {asked} would make {corners.size * 4 ** (asked - 1):,} faces "
+                      f"(at most {subdiv.FACE_LIMIT:,}); refined to level {level}", path)
+    return level
 
 
 def _group_triangles(

@@ -176,7 +176,8 @@ class SceneReloader:
             loaded.up_axis, loaded.meters_per_unit = up_axis, meters_per_unit
             resynced = {Sdf.Path.absoluteRootPath}
         meshes, materials = dict(world.meshes), dict(world.materials)
-        converter = Converter(stage, world, loaded.time_code, up_axis, meters_per_unit, Problems(), loaded.catalog)
+        converter = Converter(stage, world, loaded.time_code, up_axis, meters_per_unit, Problems(), loaded.catalog,
+                              loaded.subdivision_level, loaded.refiners)
         walker = _Walker(converter)
         roots = _outermost({p.GetPrimPath() for p in resynced})
         in_resync = set()
@@ -215,7 +216,7 @@ class SceneReloader:
                 return
         stage, loaded, world = self.loaded.stage, self.loaded, self.world
         converter = Converter(stage, world, loaded.time_code, loaded.up_axis, loaded.meters_per_unit, Problems(),
-                              loaded.catalog)
+                              loaded.catalog, loaded.subdivision_level, loaded.refiners)
         walker = _Walker(converter)
         meshes, materials = dict(world.meshes), dict(world.materials)
         for file in files:

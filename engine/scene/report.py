@@ -63,6 +63,8 @@ class SceneReport:
     #: What is time-varying (engine/scene/animation.py).
     animation: AnimationSummary = field(default_factory=AnimationSummary)
     scripts: Counter[str] = field(default_factory=Counter)
+    #: One line per skeleton that deforms meshes (engine/systems/skinning.py describe_skeletons).
+    skeletons: list[str] = field(default_factory=list)
     #: (scheme, level) -> how many distinct subdivision meshes were refined so (level 0: drawn as the cage)
     subdivision: Counter[tuple[str, int]] = field(default_factory=Counter)
     skipped: list[tuple[str, str]] = field(default_factory=list)
@@ -117,6 +119,9 @@ class SceneReport:
         lines += [
             f"scripts: {scripts}",
         ]
+        if self.skeletons:
+            lines.append(f"skeletons: {len(self.skeletons)}")
+            lines += [f"  {line}" for line in self.skeletons]
         if self.subdivision:
             kinds = ", ".join(f"{count} {scheme} level {level}"
                               for (scheme, level), count in sorted(self.subdivision.items()))
@@ -156,6 +161,7 @@ class SceneReport:
             "environments": list(self.environments),
             "animation": {"attributes": dict(self.animation.attributes), "prims": self.animation.prims,
                           "start": self.animation.start, "end": self.animation.end, "rate": self.animation.rate},
+            "skeletons": list(self.skeletons),
             "subdivision": [{"scheme": scheme, "level": level, "meshes": count}
                             for (scheme, level), count in sorted(self.subdivision.items())],
             "scripts": dict(sorted(self.scripts.items())),
@@ -204,6 +210,7 @@ def _some(items: list[str]) -> str:
 def build_report(world: World, loaded: LoadedScene) -> SceneReport:
     """The SceneReport of `world` just after `loaded` filled it."""
     from engine.scene.animation import Animator
+    from engine.systems.skinning import describe_skeletons
 
     report = SceneReport(scene=loaded.root_layer, entities=len(world))
     report.animation = Animator(world, loaded).summary
@@ -243,6 +250,8 @@ def build_report(world: World, loaded: LoadedScene) -> SceneReport:
                             if why == UNUSED_DOME]
     for _, spec in world.get_component(ScriptSpec):
         report.scripts.update(spec.ids)
+    report.subdivision = Counter(loaded.subdivided.values())
+    report.skeletons = describe_skeletons(world)
     report.skipped = list(loaded.skipped)
     report.problems = list(loaded.problems)
     return report

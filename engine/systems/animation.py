@@ -15,6 +15,8 @@ from __future__ import annotations
 import logging
 from typing import TYPE_CHECKING
 
+from engine.systems.skinning import update_skins
+
 if TYPE_CHECKING:
     from engine.scene.animation import Animator
     from engine.world import World
@@ -43,13 +45,4 @@ class AnimationSystem:
                 self._revision = world.scene_revision
                 timeline.animated = animator.animated
             self.changed += animator.apply(timeline.time)
-        self.changed += _pose_skins(world, timeline.time)
-
-
-def _pose_skins(world: World, time: float) -> int:
-    """Pose the skinned meshes at `time` (engine/systems/skinning.py, where it exists)."""
-    try:
-        from engine.systems.skinning import update_skins
-    except ImportError:
-        return 0
-    return int(update_skins(world, time))
+        self.changed += update_skins(world, timeline.time)

@@ -12,7 +12,8 @@ view of the World is decided (Bevy's extract step):
   the output (USD's CameraUtilFit conform policy; Camera.aspect None: no widening);
 * lights: every DirectionalLight, shining along its world -Z (so toward-light is its world +Z);
 * draws: every visible MeshRenderer with a mesh in ``world.meshes`` (a missing key is skipped, with
-  one warning per key), material ``world.materials[key]`` or the default material, and per-group
+  one warning per key; one with a Skin is a draw of its own carrying it, placed by its world matrix
+  times ``Skin.skel_to_mesh``), material ``world.materials[key]`` or the default material, and per-group
   materials (``MeshRenderer.materials``; a group without one, or with an unknown key, takes
   ``material``); every batch of every visible PointInstances, as one instanced draw;
 * environment: the first (lowest entity id) Environment, its radiance color * intensity, turned by
@@ -47,6 +48,7 @@ from engine.components.render import (
     MeshData,
     MeshRenderer,
     PointInstances,
+    Skin,
 )
 from engine.components.transform import Transform
 from engine.render.frame import Draw, EnvironmentData, FrameData, LightData, LocalLightData, perspective
@@ -245,8 +247,13 @@ class RenderSystem:
         # Entities drawing the same mesh with the same materials become one instanced draw (USD's
         # instanceable prims share a mesh key, so 494 teapots are one draw, not 494).
         batches: dict[tuple[str, str, tuple[str, ...], bool], list[int]] = {}
-        for _entity, (renderer, transform) in world.get_components(MeshRenderer, Transform):
+        skins = dict(world.get_component(Skin))
+        for entity, (renderer, transform) in world.get_components(MeshRenderer, Transform):
             if not renderer.visible:
+                continue
+            skin = skins.get(entity) if skins else None
+            if skin is not None:  # skinned: a draw of its own, placed in its skeleton's space
+                out += self._skinned(world, renderer, transform, skin, default)
                 continue
             key = (renderer.mesh, renderer.material, tuple(renderer.materials or ()), renderer.double_sided)
             batches.setdefault(key, []).append(transform.row)
@@ -294,6 +301,18 @@ class RenderSystem:
                     )
                 )
         return out
+
+    def _skinned(self, world: World, renderer: MeshRenderer, transform: Transform, skin: Skin,
+                 default: Material) -> list[Draw]:
+        """The draw of one skinned entity (none when its mesh is missing)."""
+        mesh = self._mesh(world, renderer.mesh, "entities using it")
+        if mesh is None:
+            return []
+        material = world.materials.get(renderer.material, default)
+        matrix = world.transforms.world_matrix(transform.row) @ skin.skel_to_mesh
+        return [Draw(mesh_key=renderer.mesh, mesh=mesh, world=matrix, material=material,
+                     materials=self._group_materials(world, renderer.materials, mesh.groups, material),
+                     double_sided=renderer.double_sided, skin=skin)]
 
     @staticmethod
     def _group_materials(

@@ -6,8 +6,18 @@
 //   HAS_TANGENT   1 when the mesh has tangents (in_tangent, w = handedness)
 //   INSTANCED     1 for an instanced draw: in_instance is the instance -> entity matrix
 //   VERTEX_COLOR  1 when the material reads the mesh's per-vertex colours (in_color: rgb, opacity)
+//   SKINNED       1 for a skinned mesh (in_joints, in_weights; common/skinning.glsl): the vertex is
+//                 posed into skeleton space first, u_model then places the skeleton; with
+//                 SKIN_DUAL_QUATERNION 1 by dual quaternions, else by linear blend. Left undefined
+//                 (0) for every other mesh, whose program is then the same as before skinning existed.
 
 #include "common/transforms.glsl"
+#ifndef SKINNED
+#define SKINNED 0
+#endif
+#if SKINNED
+#include "common/skinning.glsl"
+#endif
 
 in vec3 in_position;   // object space, metres
 in vec3 in_normal;     // object space, unit
@@ -47,15 +57,31 @@ void main() {
     mat3 normal_matrix = u_normal_matrix;
     float handedness = u_handedness;
 #endif
+#if SKINNED
+    vec3 position = in_position;
+    vec3 normal = in_normal;
+#if HAS_TANGENT
+    vec3 tangent = in_tangent.xyz;
+#else
+    vec3 tangent = vec3(0.0);
+#endif
+    skin_vertex(position, normal, tangent);
+    vec4 world = model * vec4(position, 1.0);
+    v_world_position = world.xyz;
+    v_world_normal = normal_matrix * normal;
+#else
     vec4 world = model * vec4(in_position, 1.0);
     v_world_position = world.xyz;
     v_world_normal = normal_matrix * in_normal;
+#endif
 #if HAS_UV
     v_uv = in_uv;
 #else
     v_uv = vec2(0.0);
 #endif
-#if HAS_TANGENT
+#if HAS_TANGENT && SKINNED
+    v_world_tangent = vec4(linear * tangent, in_tangent.w * handedness);
+#elif HAS_TANGENT
     v_world_tangent = vec4(linear * in_tangent.xyz, in_tangent.w * handedness);
 #else
     v_world_tangent = vec4(0.0);

@@ -5,6 +5,15 @@
 //   INSTANCED   1 for an instanced draw: in_instance is the instance -> entity matrix
 //   ALPHA_TEST  1 for a cut-out material: the fragment stage reads its opacity at in_uv
 //   HAS_UV      1 when the mesh has texture coordinates (with ALPHA_TEST)
+//   SKINNED     1 for a skinned mesh (common/skinning.glsl; SKIN_DUAL_QUATERNION picks the method):
+//               posed into skeleton space before u_model. Undefined (0) for every other mesh.
+
+#ifndef SKINNED
+#define SKINNED 0
+#endif
+#if SKINNED
+#include "common/skinning.glsl"
+#endif
 
 in vec3 in_position;   // object space, metres
 #if ALPHA_TEST && HAS_UV
@@ -22,7 +31,13 @@ out vec2 v_uv;
 #endif
 
 void main() {
-#if INSTANCED
+#if SKINNED
+    vec3 position = in_position;
+    vec3 normal = vec3(0.0, 0.0, 1.0);
+    vec3 tangent = vec3(1.0, 0.0, 0.0);
+    skin_vertex(position, normal, tangent);
+    vec4 world = u_model * vec4(position, 1.0);
+#elif INSTANCED
     vec4 world = u_model * (in_instance * vec4(in_position, 1.0));
 #else
     vec4 world = u_model * vec4(in_position, 1.0);
