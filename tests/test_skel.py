@@ -454,3 +454,34 @@ def test_a_local_lights_shadow_tiles_are_redrawn_when_the_limb_moves(tmp_path: P
         system.process(world, 0.0)
         redrawn.append(list(pass_.redrawn))
     assert redrawn[0] == ["/Lamp"] and redrawn[1] == [] and redrawn[2] == ["/Lamp"]
+
+
+def test_a_reload_of_the_skinned_layer_keeps_the_play_head_and_the_pose(tmp_path: Path) -> None:
+    from engine.app import App
+    from engine.scene.reconcile import SceneReloader
+    from engine.session import start_animation
+
+    path = limb_stage(tmp_path / "limb.usda", floor=True)
+    world, loaded = load(path)
+    app = App(world, animator=start_animation(world, loaded, 10.0))
+    reloader = SceneReloader(world, loaded)
+    app.step(1 / 24)
+    skin = the_skin(world)
+    posed = engine_skinned(world, skin)
+    expected = usd_skinned(loaded, 10.0)[skin.binding.vertex_point]
+    np.testing.assert_allclose(posed, expected, atol=1e-5)
+    text = path.read_text()
+    head = text.index("{", text.index('def Mesh "Mesh"')) + 1
+    edited = text[:head] + "\n        uniform bool doubleSided = 1" + text[head:]  # the skinned mesh itself changes
+    edited = edited.replace("(-4, -0.5, -4)", "(-5, -0.5, -4)")  # and the floor
+    assert edited.count("doubleSided = 1") == 1 and "(-5, -0.5, -4)" in edited
+    path.write_text(edited)
+    assert reloader.reload({path}).error is None
+    world.timeline.playing = False
+    app.step(1 / 24)
+    skin = the_skin(world)
+    assert world.timeline.time == 10.0
+    from engine.components.render import MeshRenderer
+
+    assert world.component(world.entity("/Limb/Mesh"), MeshRenderer).double_sided  # the edit is in
+    np.testing.assert_allclose(engine_skinned(world, skin), expected, atol=1e-5)  # still the pose at 10
