@@ -17,7 +17,7 @@ from __future__ import annotations
 import logging
 import sys
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any
 
@@ -52,18 +52,23 @@ class Task:
         self._bar: Any = None
         self._bar_task: Any = None
 
-    def advance(self, steps: int = 1, note: str = "") -> None:
+    def advance(self, steps: int = 1, note: str | Callable[[], str] = "") -> None:
+        """`steps` more done; `note`: what is shown beside the count (a callable is called only
+        when something is shown, for notes that cost something to make)."""
         self.done += steps
         now = time.monotonic()
         if _mode == "quiet" or now - self.started < SHOW_AFTER:
             return
         if _mode == "bar":
+            if now - self._logged < 0.1 and self.done != self.total:  # a redraw at most 10 times a second
+                return
+            self._logged = now
             if self._bar is None:
                 self._start_bar()
-            self._bar.update(self._bar_task, completed=self.done, note=note)
+            self._bar.update(self._bar_task, completed=self.done, note=note() if callable(note) else note)
         elif now - self._logged >= LOG_EVERY or self._logged == 0.0:
             self._logged = now
-            log.info("%s", self.line(note))
+            log.info("%s", self.line(note() if callable(note) else note))
 
     def line(self, note: str = "") -> str:
         """'frames 12/48 (25%), 3.1 s, about 9.4 s left' (the plain form)."""

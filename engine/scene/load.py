@@ -53,6 +53,7 @@ from typing import Any
 import numpy as np
 from pxr import Sdf, Tf, Usd, UsdGeom, UsdShade, UsdSkel
 
+from engine import progress
 from engine.components.render import MeshRenderer, PointInstances
 from engine.components.scene import Prim
 from engine.scene import read, usd_log
@@ -328,18 +329,25 @@ class _Walker:
     def run(self) -> None:
         predicate = Usd.TraverseInstanceProxies(Usd.PrimIsDefined & ~Usd.PrimIsAbstract)
         walk = iter(Usd.PrimRange.Stage(self.stage, predicate))
-        for prim in walk:
-            try:
-                walked = self.visit(prim)
-            except (Tf.ErrorException, UnicodeDecodeError) as error:  # a value of a corrupt file
-                path = str(prim.GetPath())
-                self.problems.error(f"{path}: USD could not read it ({usd_log.clean(safe_text(error))}); "
-                                    "it is left out with its children", path)
-                self.problems.skip(path, "unreadable")
-                walked = False
-            if not walked:
-                walk.PruneChildren()
-        self.spawn()
+        name = Path(self.stage.GetRootLayer().realPath or "scene").name
+        task = progress.Task(f"loading {name}", None, "prims")  # shown only when the load takes a while
+        counts = lambda: f"{len(self.converter.meshes)} meshes, {len(self.world.textures)} textures"  # noqa: E731
+        try:
+            for prim in walk:
+                try:
+                    walked = self.visit(prim)
+                except (Tf.ErrorException, UnicodeDecodeError) as error:  # a value of a corrupt file
+                    path = str(prim.GetPath())
+                    self.problems.error(f"{path}: USD could not read it ({usd_log.clean(safe_text(error))}); "
+                                        "it is left out with its children", path)
+                    self.problems.skip(path, "unreadable")
+                    walked = False
+                if not walked:
+                    walk.PruneChildren()
+                task.advance(note=counts)
+            self.spawn()
+        finally:
+            task.finish()
 
     def visit(self, prim: Any) -> bool:
         """Record `prim`'s entity-to-be; False when its subtree is not walked."""
