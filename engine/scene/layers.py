@@ -34,6 +34,7 @@ from typing import Any
 
 from pxr import Ar, Sdf, Tf
 
+from engine import progress
 from engine.scene import usd_log
 from engine.scene.problems import Problems
 from engine.scene.usd_text import invalid_utf8, printable, safe_text
@@ -106,32 +107,34 @@ def preflight(
     if str(root) in fresh:
         graph.sources[id(root_layer)] = str(root)
     queue: deque[Any] = deque([root_layer])
-    while queue:
-        layer = queue.popleft()
-        for asset in layer.GetCompositionAssetDependencies():
-            if not asset:
-                continue
-            path = _absolute(layer, asset, graph)
-            if path is None or path in graph.layers:
-                continue
-            outer = path.split("[", 1)[0]
-            if not os.path.lexists(outer) or Sdf.FileFormat.FindByExtension(outer) is None:
-                continue  # missing, or no format USD reads: USD reports it, without reading anything
-            kind = file_kind(path)
-            if kind is not None:
-                graph.layers[path] = _placeholder(path, graph)
-                problems.warn(f"{layer.identifier}: @{asset}@ is {kind}, not a file; it is left out")
-                continue
-            opened = _open(path, problems, layer.identifier, path in fresh)
-            if opened is not None and opened is not UNREADABLE and path in fresh:
-                graph.sources[id(opened)] = path
-            if opened is UNREADABLE:
-                graph.layers[path] = _placeholder(path, graph)
-            if opened is None or opened is UNREADABLE:
-                continue
-            graph.layers[path] = opened
-            graph.layers.setdefault(opened.identifier, opened)
-            queue.append(opened)
+    with progress.task(f"reading the layers of {root.name}", unit="layers") as task:  # shown when it takes a while
+        while queue:
+            layer = queue.popleft()
+            task.advance(note=layer.identifier.rsplit("/", 1)[-1])
+            for asset in layer.GetCompositionAssetDependencies():
+                if not asset:
+                    continue
+                path = _absolute(layer, asset, graph)
+                if path is None or path in graph.layers:
+                    continue
+                outer = path.split("[", 1)[0]
+                if not os.path.lexists(outer) or Sdf.FileFormat.FindByExtension(outer) is None:
+                    continue  # missing, or no format USD reads: USD reports it, without reading anything
+                kind = file_kind(path)
+                if kind is not None:
+                    graph.layers[path] = _placeholder(path, graph)
+                    problems.warn(f"{layer.identifier}: @{asset}@ is {kind}, not a file; it is left out")
+                    continue
+                opened = _open(path, problems, layer.identifier, path in fresh)
+                if opened is not None and opened is not UNREADABLE and path in fresh:
+                    graph.sources[id(opened)] = path
+                if opened is UNREADABLE:
+                    graph.layers[path] = _placeholder(path, graph)
+                if opened is None or opened is UNREADABLE:
+                    continue
+                graph.layers[path] = opened
+                graph.layers.setdefault(opened.identifier, opened)
+                queue.append(opened)
     graph.prims = _Estimate(graph, budget).stage(root_layer)
     return graph
 
