@@ -13,7 +13,9 @@ view of the World is decided (Bevy's extract step):
 * lights: every DirectionalLight, shining along its world -Z (so toward-light is its world +Z);
 * draws: every visible MeshRenderer with a mesh in ``world.meshes`` (a missing key is skipped, with
   one warning per key; one with a Skin is a draw of its own carrying it, placed by its world matrix
-  times ``Skin.skel_to_mesh``), material ``world.materials[key]`` or the default material, and per-group
+  times ``Skin.skel_to_mesh``; entities sharing a mesh and materials are one instanced draw; still
+  entities of one material that would each be a draw of their own are merged into one mesh in world
+  space, engine/systems/batching.py), material ``world.materials[key]`` or the default material, and per-group
   materials (``MeshRenderer.materials``; a group without one, or with an unknown key, takes
   ``material``); every batch of every visible PointInstances, as one instanced draw;
 * environment: the first (lowest entity id) Environment, its radiance color * intensity, turned by
@@ -51,9 +53,11 @@ from engine.components.render import (
     Skin,
 )
 from engine.components.transform import Transform
+from engine.render import gbuffer
 from engine.render.frame import Draw, EnvironmentData, FrameData, LightData, LocalLightData, perspective
 from engine.render.renderer import Renderer
 from engine.settings import Effect, field_values
+from engine.systems.batching import Candidate, StaticBatcher
 from engine.world import World
 
 log = logging.getLogger(__name__)
@@ -78,6 +82,10 @@ class RenderSystem:
         self.last_frame: FrameData | None = None
         # (id of the World, camera entity, output size, view-projection) of the last frame drawn.
         self._previous: tuple[int, int, tuple[int, int], np.ndarray] | None = None
+        #: Merge the meshes of still entities that share a material (engine/systems/batching.py).
+        self.static_batching = True
+        self._batcher = StaticBatcher()
+        self._batcher_world: int | None = None
 
     def process(self, world: World, dt: float) -> None:
         """Extract this frame from `world` and render it (`dt`, seconds, is unused)."""
@@ -123,7 +131,7 @@ class RenderSystem:
             draws=self._draws(world),
             environment=self._environment(world),
             textures=world.textures,
-            mesh_keys=frozenset(world.meshes),
+            mesh_keys=frozenset(world.meshes) | self.merged_keys(),
         )
 
     def _checked_camera(self, world: World, camera_entity: int, camera: Camera) -> Camera:
@@ -258,11 +266,18 @@ class RenderSystem:
             key = (renderer.mesh, renderer.material, tuple(renderer.materials or ()), renderer.double_sided)
             batches.setdefault(key, []).append(transform.row)
         store = world.transforms
+        candidates: list[Candidate] = []
         for (mesh_key, material_key, group_keys, double_sided), rows in batches.items():
             mesh = self._mesh(world, mesh_key, "entities using it")
             if mesh is None:
                 continue
             material = world.materials.get(material_key, default)
+            if len(rows) < BATCH_MIN and not group_keys and mesh.groups is None and \
+                    not gbuffer.is_transparent(material, mesh):
+                layout = (mesh.uvs is not None, mesh.tangents is not None, mesh.colors is not None)
+                group = (material_key, double_sided, layout)
+                candidates += [Candidate(row, mesh_key, mesh, group, material) for row in rows]
+                continue
             materials = self._group_materials(world, list(group_keys) or None, mesh.groups, material)
             matrices = store.world_matrices(np.asarray(rows))
             # One draw call has one winding: mirrored copies (negative determinant) are drawn apart.
@@ -278,6 +293,7 @@ class RenderSystem:
                 out.append(Draw(mesh_key=mesh_key, mesh=mesh, world=np.eye(4), material=material,
                                 materials=materials, double_sided=double_sided, instances=matrices,
                                 instance_key=batch_key, instance_version=self._batch_version(batch_key, matrices)))
+        out += self._static_draws(world, candidates)
         for entity, (instancer, transform) in world.get_components(PointInstances, Transform):
             if not instancer.visible:
                 continue
@@ -301,6 +317,28 @@ class RenderSystem:
                     )
                 )
         return out
+
+    def _static_draws(self, world: World, candidates: list[Candidate]) -> list[Draw]:
+        """The draws of the entities that would each be a draw of their own: the merged meshes of
+        the still ones (engine/systems/batching.py), then the rest one by one."""
+        if self._batcher_world != id(world):
+            self._batcher, self._batcher_world = StaticBatcher(), id(world)
+        plan = tuple((c.row, c.mesh_key, id(c.mesh), c.mesh.version, id(c.material), c.group) for c in candidates)
+        store = world.transforms
+        singles = self._batcher.update(candidates, plan, store.affine) if self.static_batching else candidates
+        out = []
+        if self.static_batching:
+            for group in self._batcher.groups.values():
+                out.append(Draw(mesh_key=group.mesh_key, mesh=group.mesh, world=np.eye(4), material=group.material,
+                                double_sided=group.double_sided))
+        for c in singles:
+            out.append(Draw(mesh_key=c.mesh_key, mesh=c.mesh, world=store.world_matrix(c.row), material=c.material,
+                            double_sided=bool(c.group[1])))
+        return out
+
+    def merged_keys(self) -> set[str]:
+        """The keys of the merged meshes drawn now (kept on the GPU beside World.meshes)."""
+        return {g.mesh_key for g in self._batcher.groups.values()}
 
     def _skinned(self, world: World, renderer: MeshRenderer, transform: Transform, skin: Skin,
                  default: Material) -> list[Draw]:
