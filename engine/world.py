@@ -15,7 +15,7 @@ from typing import Any, TypeVar, overload
 
 import esper
 
-from engine.components.render import DEFAULT_MATERIAL, Material, MeshData, TextureData
+from engine.components.render import DEFAULT_MATERIAL, DRAW_EDITS, Material, MeshData, TextureData
 from engine.components.scene import Prim
 from engine.components.transform import QuatLike, Transform, TransformStore, Vec3Like
 from engine.timeline import Timeline
@@ -28,6 +28,43 @@ C3 = TypeVar("C3")
 
 _ids = itertools.count(1)
 
+K = TypeVar("K")
+V = TypeVar("V")
+
+
+class CountedDict(dict[K, V]):
+    """A dict whose every change bumps ``engine.components.render.DRAW_EDITS`` (World.meshes and
+    World.materials: the draws are planned again when an asset comes, goes or is replaced)."""
+
+    def __setitem__(self, key: K, value: V) -> None:
+        super().__setitem__(key, value)
+        DRAW_EDITS[0] += 1
+
+    def __delitem__(self, key: K) -> None:
+        super().__delitem__(key)
+        DRAW_EDITS[0] += 1
+
+    def pop(self, *args: Any) -> Any:
+        DRAW_EDITS[0] += 1
+        return super().pop(*args)
+
+    def popitem(self) -> tuple[K, V]:
+        DRAW_EDITS[0] += 1
+        return super().popitem()
+
+    def clear(self) -> None:
+        DRAW_EDITS[0] += 1
+        super().clear()
+
+    def update(self, *args: Any, **kwargs: Any) -> None:
+        DRAW_EDITS[0] += 1
+        super().update(*args, **kwargs)
+
+    def setdefault(self, key: K, default: Any = None) -> Any:
+        DRAW_EDITS[0] += 1
+        return super().setdefault(key, default)
+
+
 
 class World:
     """Entities, their components, the prim-path index and the assets they name."""
@@ -38,8 +75,8 @@ class World:
         self._switch()
         self.transforms = TransformStore()
         self._by_path: dict[str, int] = {}
-        self.meshes: dict[str, MeshData] = {}
-        self.materials: dict[str, Material] = {DEFAULT_MATERIAL: Material()}
+        self.meshes: dict[str, MeshData] = CountedDict()
+        self.materials: dict[str, Material] = CountedDict({DEFAULT_MATERIAL: Material()})
         #: Decoded images by resolved file path; each file is decoded once and shared.
         self.textures: dict[str, TextureData] = {}
         #: The camera entity RenderSystem draws from, or None for none.
@@ -90,6 +127,7 @@ class World:
         for component in components:
             esper.add_component(entity, component)
         self._by_path[path] = entity
+        DRAW_EDITS[0] += 1
         return entity
 
     def entity(self, path: str) -> int | None:
@@ -133,6 +171,7 @@ class World:
             self.transforms.release(self.component(e, Transform).row)
             del self._by_path[path]
             esper.delete_entity(e, immediate=True)
+        DRAW_EDITS[0] += 1
 
     def close(self) -> None:
         """Destroy every entity (destroy hooks run) and drop the esper context."""
@@ -153,9 +192,11 @@ class World:
     def add_component(self, entity: int, component: Any) -> None:
         self._switch()
         esper.add_component(entity, component)
+        DRAW_EDITS[0] += 1
 
     def remove_component(self, entity: int, component_type: type[C]) -> C:
         self._switch()
+        DRAW_EDITS[0] += 1
         return esper.remove_component(entity, component_type)
 
     def component(self, entity: int, component_type: type[C]) -> C:

@@ -151,3 +151,33 @@ def test_what_must_stay_apart_does(tmp_path: Path, renderer: Renderer) -> None:
     glass = write_boxes(tmp_path / "glass" / "glass.usda", opacity=0.5)  # transparent: sorted one by one
     _, system, _ = _render(renderer, glass, True)
     assert not system._batcher.groups
+
+
+def test_a_steady_frame_reads_no_entity_and_an_edit_is_seen_the_next_frame(tmp_path: Path, renderer: Renderer,
+                                                                           monkeypatch) -> None:
+    from engine.components.render import MeshRenderer
+
+    path = write_boxes(tmp_path / "boxes.usda")
+    _, system, world = _render(renderer, path, True)
+    app = App(world, render=system)
+    plans: list[int] = []
+    make = RenderSystem._make_plan
+
+    def counted(self, w):  # type: ignore[no-untyped-def]
+        plans.append(1)
+        return make(self, w)
+
+    monkeypatch.setattr(RenderSystem, "_make_plan", counted)
+    app.step(1 / 60)
+    app.step(1 / 60)
+    assert not plans  # nothing changed: the plan of the first frame serves
+    box = world.entity("/Boxes/B4")
+    world.component(box, MeshRenderer).visible = False  # an edit in place, as a script makes it
+    app.step(1 / 60)
+    assert len(plans) == 1
+    rows = np.concatenate([g.rows for g in system._batcher.groups.values()]).tolist()
+    assert world.component(box, Transform).row not in rows
+    assert all(d.mesh_key != world.component(box, MeshRenderer).mesh for d in system.last_frame.draws)
+    world.meshes["/Boxes/B6"] = world.meshes["/Boxes/B7"]  # an asset replaced
+    app.step(1 / 60)
+    assert len(plans) == 2

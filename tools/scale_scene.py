@@ -48,13 +48,13 @@ def write_scene(path: Path, boxes: int, *, cubes: bool = False) -> Path:
         for i in range(boxes):
             x, z = (i % side) * spacing - extent / 2, (i // side) * spacing - extent / 2
             h = 0.3 + 0.7 * ((i * 7919) % 101) / 100.0  # a height of its own: every mesh is distinct
-            path = f"/World/Boxes/B{i}"
+            prim_path = f"/World/Boxes/B{i}"
             if cubes:
-                spec = _prim(layer, path, "Cube")
+                spec = _prim(layer, prim_path, "Cube")
                 _attr(spec, "size", Sdf.ValueTypeNames.Double, 1.0)
                 _attr(spec, "engine:scripts", Sdf.ValueTypeNames.StringArray, Vt.StringArray(["Rotator"]))
             else:
-                spec = _prim(layer, path, "Mesh")
+                spec = _prim(layer, prim_path, "Mesh")
                 _attr(spec, "subdivisionScheme", Sdf.ValueTypeNames.Token, "none", uniform=True)
                 _attr(spec, "faceVertexCounts", Sdf.ValueTypeNames.IntArray, COUNTS)
                 _attr(spec, "faceVertexIndices", Sdf.ValueTypeNames.IntArray, INDICES)

@@ -13,6 +13,17 @@ from typing import Any
 
 import numpy as np
 
+#: Edits of what decides the draws: bumped by every field assignment of a MeshData, Material or
+#: MeshRenderer (creation included), by every change of World.meshes / World.materials and of the
+#: World's entities or components (engine/world.py). RenderSystem re-plans its draws only when it
+#: moved, so a steady frame reads no component of any entity (engine/systems/render.py).
+DRAW_EDITS = [0]
+
+
+def _counted_setattr(self: Any, name: str, value: Any) -> None:
+    object.__setattr__(self, name, value)
+    DRAW_EDITS[0] += 1
+
 
 @dataclass(slots=True, eq=False)
 class MeshData:
@@ -28,6 +39,8 @@ class MeshData:
     with ``vertex_color`` reads them.
     version: bumped by whoever edits the arrays, so GPU caches know to re-upload.
     """
+
+    __setattr__ = _counted_setattr
 
     positions: np.ndarray
     normals: np.ndarray
@@ -107,6 +120,8 @@ class Material:
     in [0, 1] remapped by its scale/bias, typically 2 and -1).
     """
 
+    __setattr__ = _counted_setattr
+
     diffuse_color: tuple[float, float, float] = (0.18, 0.18, 0.18)
     metallic: float = 0.0
     roughness: float = 0.5
@@ -134,6 +149,8 @@ class MeshRenderer:
     materials: one material key per ``MeshData.groups`` entry (GeomSubsets), or None.
     double_sided: draw back faces too (USD doubleSided), default False (back faces culled).
     """
+
+    __setattr__ = _counted_setattr
 
     mesh: str
     material: str = DEFAULT_MATERIAL

@@ -36,12 +36,14 @@ from __future__ import annotations
 import dataclasses
 import logging
 import math
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
 from engine.components.render import (
     DEFAULT_MATERIAL,
+    DRAW_EDITS,
     Camera,
     DirectionalLight,
     Environment,
@@ -66,6 +68,19 @@ log = logging.getLogger(__name__)
 BATCH_MIN = 2
 
 
+@dataclass(slots=True)
+class _Group:
+    """Entities (their transform rows) drawing one mesh with the same materials (see _make_plan)."""
+
+    key: str
+    rows: np.ndarray
+    mesh_key: str
+    mesh: MeshData
+    material: Material
+    materials: list[Material] | None
+    double_sided: bool
+
+
 class RenderSystem:
     """Draws `world` with `renderer` once per process() call."""
 
@@ -86,6 +101,10 @@ class RenderSystem:
         self.static_batching = True
         self._batcher = StaticBatcher()
         self._batcher_world: int | None = None
+        #: ((id of the World, DRAW_EDITS when made), instanced groups, skinned, candidates): _make_plan
+        self._plan: tuple[Any, list[_Group], list[Any], list[Candidate]] | None = None
+        self._plans = 0
+        self._keys: tuple[Any, frozenset[str]] | None = None
 
     def process(self, world: World, dt: float) -> None:
         """Extract this frame from `world` and render it (`dt`, seconds, is unused)."""
@@ -131,7 +150,7 @@ class RenderSystem:
             draws=self._draws(world),
             environment=self._environment(world),
             textures=world.textures,
-            mesh_keys=frozenset(world.meshes) | self.merged_keys(),
+            mesh_keys=self._mesh_keys(world),
         )
 
     def _checked_camera(self, world: World, camera_entity: int, camera: Camera) -> Camera:
@@ -250,50 +269,34 @@ class RenderSystem:
         return mesh
 
     def _draws(self, world: World) -> list[Draw]:
-        default = world.materials.get(DEFAULT_MATERIAL) or Material()
+        plan = self._plan if self._plan is not None and self._plan[0] == (id(world), DRAW_EDITS[0]) else None
+        if plan is None:
+            plan = self._make_plan(world)
+        _, groups, skinned, candidates = plan
         out = []
-        # Entities drawing the same mesh with the same materials become one instanced draw (USD's
-        # instanceable prims share a mesh key, so 494 teapots are one draw, not 494).
-        batches: dict[tuple[str, str, tuple[str, ...], bool], list[int]] = {}
-        skins = dict(world.get_component(Skin))
-        for entity, (renderer, transform) in world.get_components(MeshRenderer, Transform):
-            if not renderer.visible:
-                continue
-            skin = skins.get(entity) if skins else None
-            if skin is not None:  # skinned: a draw of its own, placed in its skeleton's space
-                out += self._skinned(world, renderer, transform, skin, default)
-                continue
-            key = (renderer.mesh, renderer.material, tuple(renderer.materials or ()), renderer.double_sided)
-            batches.setdefault(key, []).append(transform.row)
+        default = world.materials.get(DEFAULT_MATERIAL) or Material()
+        for _entity, renderer, transform, skin in skinned:
+            out += self._skinned(world, renderer, transform, skin, default)
         store = world.transforms
-        candidates: list[Candidate] = []
-        for (mesh_key, material_key, group_keys, double_sided), rows in batches.items():
-            mesh = self._mesh(world, mesh_key, "entities using it")
-            if mesh is None:
-                continue
-            material = world.materials.get(material_key, default)
-            if len(rows) < BATCH_MIN and not group_keys and mesh.groups is None and \
-                    not gbuffer.is_transparent(material, mesh):
-                layout = (mesh.uvs is not None, mesh.tangents is not None, mesh.colors is not None)
-                group = (material_key, double_sided, layout)
-                candidates += [Candidate(row, mesh_key, mesh, group, material) for row in rows]
-                continue
-            materials = self._group_materials(world, list(group_keys) or None, mesh.groups, material)
-            matrices = store.world_matrices(np.asarray(rows))
+        for group in groups:
+            matrices = store.world_matrices(group.rows)
             # One draw call has one winding: mirrored copies (negative determinant) are drawn apart.
             mirrored = np.linalg.det(matrices[:, :3, :3]) < 0.0
-            if len(rows) < BATCH_MIN or mirrored.any():
-                singles = range(len(rows)) if len(rows) < BATCH_MIN else np.flatnonzero(mirrored)
+            if len(group.rows) < BATCH_MIN or mirrored.any():
+                singles = range(len(group.rows)) if len(group.rows) < BATCH_MIN else np.flatnonzero(mirrored)
                 for i in singles:
-                    out.append(Draw(mesh_key=mesh_key, mesh=mesh, world=matrices[i].astype(np.float64),
-                                    material=material, materials=materials, double_sided=double_sided))
-                matrices = matrices[~mirrored] if len(rows) >= BATCH_MIN else matrices[:0]
+                    out.append(Draw(mesh_key=group.mesh_key, mesh=group.mesh, world=matrices[i].astype(np.float64),
+                                    material=group.material, materials=group.materials,
+                                    double_sided=group.double_sided))
+                matrices = matrices[~mirrored] if len(group.rows) >= BATCH_MIN else matrices[:0]
             if len(matrices):
-                batch_key = f"auto:{mesh_key}:{material_key}:{','.join(group_keys)}:{double_sided}"
-                out.append(Draw(mesh_key=mesh_key, mesh=mesh, world=np.eye(4), material=material,
-                                materials=materials, double_sided=double_sided, instances=matrices,
-                                instance_key=batch_key, instance_version=self._batch_version(batch_key, matrices)))
-        out += self._static_draws(world, candidates)
+                out.append(Draw(mesh_key=group.mesh_key, mesh=group.mesh, world=np.eye(4), material=group.material,
+                                materials=group.materials, double_sided=group.double_sided, instances=matrices,
+                                instance_key=group.key,
+                                instance_version=self._batch_version(group.key, matrices)))
+        out += self._static_draws(world, candidates, self._plans)
+        # What this frame made (merged meshes) is part of the plan, not a change of it.
+        self._plan = ((id(world), DRAW_EDITS[0]), groups, skinned, candidates)
         for entity, (instancer, transform) in world.get_components(PointInstances, Transform):
             if not instancer.visible:
                 continue
@@ -318,14 +321,52 @@ class RenderSystem:
                 )
         return out
 
-    def _static_draws(self, world: World, candidates: list[Candidate]) -> list[Draw]:
+    def _make_plan(self, world: World) -> tuple[Any, list[_Group], list[Any], list[Candidate]]:
+        """What the draws are made of, read from every visible MeshRenderer (the only per-entity
+        pass; a frame in which nothing of DRAW_EDITS moved reuses it): entities sharing a mesh and
+        its materials, drawn instanced (USD's instanceable prims share a mesh key, so 494 teapots
+        are one draw, not 494), or one by one when they are fewer than BATCH_MIN or need several
+        materials or blending; those that would each be a draw of their own, for static batching;
+        and the skinned ones."""
+        default = world.materials.get(DEFAULT_MATERIAL) or Material()
+        by_key: dict[tuple[str, str, tuple[str, ...], bool], list[int]] = {}
+        skins = dict(world.get_component(Skin))
+        skinned = []
+        for entity, (renderer, transform) in world.get_components(MeshRenderer, Transform):
+            if not renderer.visible:
+                continue
+            skin = skins.get(entity) if skins else None
+            if skin is not None:  # skinned: a draw of its own, placed in its skeleton's space
+                skinned.append((entity, renderer, transform, skin))
+                continue
+            key = (renderer.mesh, renderer.material, tuple(renderer.materials or ()), renderer.double_sided)
+            by_key.setdefault(key, []).append(transform.row)
+        groups: list[_Group] = []
+        candidates: list[Candidate] = []
+        for (mesh_key, material_key, group_keys, double_sided), rows in by_key.items():
+            mesh = self._mesh(world, mesh_key, "entities using it")
+            if mesh is None:
+                continue
+            material = world.materials.get(material_key, default)
+            if len(rows) < BATCH_MIN and not group_keys and mesh.groups is None and \
+                    not gbuffer.is_transparent(material, mesh):
+                layout = (mesh.uvs is not None, mesh.tangents is not None, mesh.colors is not None)
+                group = (material_key, double_sided, layout)
+                candidates += [Candidate(row, mesh_key, mesh, group, material) for row in rows]
+                continue
+            materials = self._group_materials(world, list(group_keys) or None, mesh.groups, material)
+            groups.append(_Group(f"auto:{mesh_key}:{material_key}:{','.join(group_keys)}:{double_sided}",
+                                 np.asarray(rows, dtype=np.int64), mesh_key, mesh, material, materials, double_sided))
+        self._plans += 1  # the batcher regroups for a new plan only
+        return (id(world), DRAW_EDITS[0]), groups, skinned, candidates
+
+    def _static_draws(self, world: World, candidates: list[Candidate], plan: Any) -> list[Draw]:
         """The draws of the entities that would each be a draw of their own: the merged meshes of
         the still ones (engine/systems/batching.py), then the rest one by one."""
         if self._batcher_world != id(world):
             self._batcher, self._batcher_world = StaticBatcher(), id(world)
-        plan = tuple((c.row, c.mesh_key, id(c.mesh), c.mesh.version, id(c.material), c.group) for c in candidates)
         store = world.transforms
-        singles = self._batcher.update(candidates, plan, store.affine) if self.static_batching else candidates
+        singles = self._batcher.update(candidates, (plan,), store.affine) if self.static_batching else candidates
         out = []
         if self.static_batching:
             for group in self._batcher.groups.values():
@@ -336,9 +377,13 @@ class RenderSystem:
                             double_sided=bool(c.group[1])))
         return out
 
-    def merged_keys(self) -> set[str]:
-        """The keys of the merged meshes drawn now (kept on the GPU beside World.meshes)."""
-        return {g.mesh_key for g in self._batcher.groups.values()}
+    def _mesh_keys(self, world: World) -> frozenset[str]:
+        """Every key of World.meshes and of the merged meshes drawn now: the GPU keeps those
+        (remade only when DRAW_EDITS moved, after the draws)."""
+        stamp = (id(world), DRAW_EDITS[0])
+        if self._keys is None or self._keys[0] != stamp:
+            self._keys = (stamp, frozenset(world.meshes) | {g.mesh_key for g in self._batcher.groups.values()})
+        return self._keys[1]
 
     def _skinned(self, world: World, renderer: MeshRenderer, transform: Transform, skin: Skin,
                  default: Material) -> list[Draw]:
