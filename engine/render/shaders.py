@@ -159,12 +159,32 @@ def format_define(value: DefineValue) -> str:
 
 
 def _define_key(defines: Defines | None) -> tuple[tuple[str, str], ...]:
+    """The program-cache key of `defines`: (name, GLSL spelling) pairs, sorted. Remembered per
+    (name, value) sequence, since a pass asks for the same few variants for every draw."""
     if not defines:
         return ()
+    raw = tuple((name, type(value), value) for name, value in defines.items())  # 1, 1.0 and True differ
+    try:
+        known = _DEFINE_KEYS.get(raw)
+    except TypeError:  # an unhashable value: spelled out each time
+        known = None
+    if known is not None:
+        return known
     for name in defines:
         if not _IDENTIFIER.match(name):
             raise ShaderError(f"invalid #define name {name!r}")
-    return tuple(sorted((name, format_define(value)) for name, value in defines.items()))
+    key = tuple(sorted((name, format_define(value)) for name, value in defines.items()))
+    try:
+        if len(_DEFINE_KEYS) > 4096:
+            _DEFINE_KEYS.clear()
+        _DEFINE_KEYS[raw] = key
+    except TypeError:
+        pass
+    return key
+
+
+#: raw define items -> their program-cache key (see _define_key)
+_DEFINE_KEYS: dict[tuple[Any, ...], tuple[tuple[str, str], ...]] = {}
 
 
 def declared_uniforms(texts: Iterable[str]) -> frozenset[str]:
