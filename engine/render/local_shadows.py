@@ -196,7 +196,7 @@ class LocalShadowPass(Pass):
                 self._warned_size = True
         atlas = self._atlas_for(grid * resolution)
         margin = float(settings.shadow_bias) + 0.5 * (int(settings.shadow_filter) + 1) + 2.0
-        boxes = [shadows.draw_bounds(draw, self.meshes, self.instances) for draw in frame.draws]
+        boxes = shadows.draws_bounds(frame.draws, self.meshes, self.instances)
         signatures = [shadows.draw_signature(draw) for draw in frame.draws]
         shader_key = self.shaders.digest(shadows.depth_sources()).encode()
 

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import moderngl
 import numpy as np
@@ -170,7 +171,31 @@ class ShadowMaps:
 
 def scene_bounds(draws: list[Draw], meshes: MeshCache, instances: InstanceCache) -> np.ndarray | None:
     """(2, 3) world box of everything drawn, or None when nothing is."""
-    return union([draw_bounds(draw, meshes, instances) for draw in draws])
+    return union(draws_bounds(draws, meshes, instances))
+
+
+def draws_bounds(draws: list[Draw], meshes: MeshCache, instances: InstanceCache) -> list[np.ndarray | None]:
+    """draw_bounds of every draw, the plain ones (one copy, not skinned) in one vectorised pass."""
+    out: list[np.ndarray | None] = [None] * len(draws)
+    plain: list[int] = []
+    local: list[Any] = []
+    for i, draw in enumerate(draws):
+        if draw.instances is not None or draw.skin is not None:
+            out[i] = draw_bounds(draw, meshes, instances)
+            continue
+        gpu = meshes.get(draw.mesh_key, draw.mesh)
+        if gpu.count:
+            plain.append(i)
+            local.append(gpu.bounds)
+    if plain:
+        boxes = np.asarray(local, dtype=np.float64)  # (N, 2, 3) object space
+        corners = boxes[:, _CORNER_PICK, np.arange(3)]  # (N, 8, 3)
+        worlds = np.stack([draws[i].world for i in plain])
+        world = np.einsum("nij,nkj->nki", worlds[:, :3, :3], corners) + worlds[:, None, :3, 3]
+        lo, hi = world.min(axis=1), world.max(axis=1)
+        for k, i in enumerate(plain):
+            out[i] = np.stack([lo[k], hi[k]])
+    return out
 
 
 def union(boxes: list[np.ndarray | None]) -> np.ndarray | None:
@@ -201,6 +226,18 @@ def draw_bounds(draw: Draw, meshes: MeshCache, instances: InstanceCache) -> np.n
     origins = np.concatenate([batch.origins, np.ones((batch.count, 1))], axis=1) @ draw.world.T
     scale = float(np.sqrt((draw.world[:3, :3] ** 2).sum(axis=0)).max())
     return np.stack([origins[:, :3].min(axis=0) - reach * scale, origins[:, :3].max(axis=0) + reach * scale])
+
+
+#: The 8 corners of a box as picks of its (2, 3) rows: corner c takes box[_CORNER_PICK[c, k], k].
+_CORNER_PICK = np.array([[x, y, z] for x in (0, 1) for y in (0, 1) for z in (0, 1)])
+
+
+def tile_extents(boxes: np.ndarray, to_tile: np.ndarray) -> np.ndarray:
+    """(N, 2, 3) boxes in tile coordinates of the world boxes `boxes` (N, 2, 3), all at once (what
+    tile_extent does for one)."""
+    corners = boxes[:, _CORNER_PICK, np.arange(3)]  # (N, 8, 3)
+    tile = corners @ to_tile[:3, :3].T + to_tile[:3, 3]
+    return np.stack([tile.min(axis=1), tile.max(axis=1)], axis=1)
 
 
 def tile_extent(box: np.ndarray, to_tile: np.ndarray) -> np.ndarray:
@@ -294,7 +331,7 @@ class ShadowPass(Pass):
         if index is None:
             self._frame_key = None
             return
-        boxes = [draw_bounds(draw, self.meshes, self.instances) for draw in frame.draws]
+        boxes = draws_bounds(frame.draws, self.meshes, self.instances)
         bounds = union(boxes)
         atlas = self._atlas_for(settings)
         maps = ShadowMaps(index, atlas, settings)
@@ -411,6 +448,8 @@ class ShadowPass(Pass):
         to_clip = np.diag([2.0, 2.0, 2.0, 1.0])
         to_clip[:3, 3] = -1.0
         dirty = [b for b in changed if b is not None] if changed is not None else []
+        present = [i for i, box in enumerate(boxes) if box is not None]
+        stacked = np.stack([boxes[i] for i in present]) if present else np.zeros((0, 2, 3))  # type: ignore[misc]
         ctx.enable_only(moderngl.DEPTH_TEST)
         ctx.depth_func = "<="
         try:
@@ -428,13 +467,16 @@ class ShadowPass(Pass):
                     self.updated.append((origin[0] + x, origin[1] + y, w, h))
                     reach = np.array([[x / res, y / res], [(x + w) / res, (y + h) / res]])
                 projection = to_clip @ cascade.to_tile
-                for draw, box in zip(frame.draws, boxes, strict=True):
-                    if box is None or not casts_into(box, cascade.to_tile):
-                        continue
-                    if reach is not None:
-                        lo, hi = tile_extent(box, cascade.to_tile)[:, :2]
-                        if np.any(hi < reach[0]) or np.any(lo > reach[1]):
-                            continue  # casts into the tile, but not into the rectangle redrawn
+                if not present:
+                    continue
+                lo, hi = np.moveaxis(tile_extents(stacked, cascade.to_tile), 1, 0)
+                # casts_into, for every draw at once: overlaps the tile across the light, reaches depth <= 1
+                casts = (hi[:, 0] >= 0.0) & (lo[:, 0] <= 1.0) & (hi[:, 1] >= 0.0) & (lo[:, 1] <= 1.0) & \
+                    (lo[:, 2] <= 1.0)
+                if reach is not None:  # casts into the tile, but into the rectangle redrawn?
+                    casts &= ~((hi[:, :2] < reach[0]).any(axis=1) | (lo[:, :2] > reach[1]).any(axis=1))
+                for k in np.flatnonzero(casts):
+                    draw = frame.draws[present[k]]
                     self._draw(frame, draw, projection)
         finally:
             self._fbo.scissor = None  # type: ignore[assignment]  # None: scissor test off (moderngl)
