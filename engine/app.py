@@ -11,12 +11,14 @@ The frame, top to bottom (DESIGN.md "The frame"):
 2. TransformSystem - world matrices of what changed since the last frame (dirty subtrees only).
 3. ScriptSystem    - on_start for scripts new this frame, then update(dt) for all, then the
                      entities scripts destroyed with Script.destroy() go.
-4. TransformSystem - again, for what the scripts moved, so nothing is drawn a frame late; it costs
-                     one flag test when no script moved anything.
-5. RenderSystem    - draws the active camera's view (absent in an App without a renderer).
+4. ArraySystems    - the array systems, each over the columns of every entity it matches in one
+                     vectorised call (engine/systems/arrays.py); free without columnar data.
+5. TransformSystem - again, for what the scripts and array systems moved, so nothing is drawn a
+                     frame late; it costs one flag test when nothing moved.
+6. RenderSystem    - draws the active camera's view (absent in an App without a renderer).
 
-The seed's order is 2, 3, 5; step 1 comes first so that scripts see this frame's animated pose,
-step 4 is the flush that keeps a script's move in its own frame.
+The seed's order is 2, 3, 6; step 1 comes first so that scripts see this frame's animated pose,
+step 5 is the flush that keeps a script's move in its own frame.
 After the frame, ``App.input`` (what the player filled from the window since the last frame; empty
 when headless) forgets its per-frame part: keys pressed and released, mouse delta, scroll.
 """
@@ -29,6 +31,7 @@ from typing import TYPE_CHECKING, Protocol
 
 from engine.input import Input
 from engine.systems.animation import AnimationSystem
+from engine.systems.arrays import ArraySystems
 from engine.systems.script import ScriptSystem
 from engine.systems.transform import TransformSystem
 from engine.world import World
@@ -54,6 +57,7 @@ class App:
         self.animation = AnimationSystem(animator)
         self.transforms = TransformSystem()
         self.scripts = ScriptSystem(self.input)
+        self.arrays = ArraySystems()
         self.render = render
         self.reload = reload
         self.scripts.install(self.world)
@@ -69,6 +73,7 @@ class App:
             ("animation", self.animation),
             ("transforms", self.transforms),
             ("scripts", self.scripts),
+            ("arrays", self.arrays),
             ("flush", self.transforms),
         ]
         if self.render is not None:

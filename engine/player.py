@@ -339,7 +339,8 @@ class Player:
         """One turn of the loop (what :meth:`run` repeats): a frame, or -- drawing on demand, with
         nothing changed -- a wait for input or a file change, then a frame if one came. Returns
         whether a frame was drawn."""
-        if self.on_demand and self._settle <= 0 and not self.app.scripts.animating() and not self._playing():
+        if self.on_demand and self._settle <= 0 and not self.app.scripts.animating() and not self._playing() \
+                and not self.app.arrays.animating():
             due = self.reload.watcher.due() if self.options.watch else None
             timeout = IDLE_TIMEOUT if due is None else min(IDLE_TIMEOUT, due)
             if timeout > 0:

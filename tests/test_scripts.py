@@ -135,7 +135,8 @@ def test_a_scripts_move_is_drawn_in_the_same_frame() -> None:
 def test_frame_order() -> None:
     app = App(render=MatrixRecorder())
     names = [type(s).__name__ for s in app.systems]
-    assert names == ["AnimationSystem", "TransformSystem", "ScriptSystem", "TransformSystem", "MatrixRecorder"]
+    assert names == ["AnimationSystem", "TransformSystem", "ScriptSystem", "ArraySystems", "TransformSystem",
+                     "MatrixRecorder"]
     app.close()
 
 

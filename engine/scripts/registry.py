@@ -9,6 +9,16 @@
    its object a Script subclass (``Bobbing = "my_pkg.bobbing:Bobbing"`` in pyproject.toml).
 3. **The engine's built-ins** (engine/scripts/builtins.py): FlyCamera, Orbit, Rotator.
 
+Array systems and the columnar components they run over (engine/systems/arrays.py,
+engine/components/columns.py) are registered from the same three places: a scene-folder module
+whose public classes subclass ``ArraySystem`` or ``Columnar`` (and no ``Script``) registers each
+by its class name (read from the source, so listing never imports an untrusted folder); the
+entry-point group ``speculum.systems`` names ArraySystem or Columnar classes (loaded when the
+registry is made: package code is trusted), a system's query registering its columnar types too;
+and the built-ins (engine/systems/spin.py: Spinner over Spin). A columnar type's id is named in
+``engine:scripts`` like a script's (its fields are its parameters); systems are not named, they
+run where entities have their columns (:meth:`Registry.systems`).
+
 When two places give one id, the first in that order wins (a scene's own file shadows a package's
 script of the same name, which shadows a built-in); :attr:`Registry.shadowed` lists those.
 
@@ -21,6 +31,7 @@ refused too.
 
 from __future__ import annotations
 
+import ast
 import hashlib
 import importlib
 import importlib.metadata
@@ -29,18 +40,28 @@ import types
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from engine.scripts.base import Script, parameters
 from engine.scripts.params import Param, static_params
 
 #: The entry-point group installed packages register their scripts in.
 ENTRY_POINT_GROUP = "speculum.scripts"
+#: The entry-point group installed packages register their array systems and columnar types in.
+SYSTEMS_ENTRY_POINT_GROUP = "speculum.systems"
 #: The folder next to a scene whose modules are the scene's own scripts.
 SCRIPTS_FOLDER = "scripts"
 
 BUILTIN = "built-in"
 PACKAGE = "package"
 SCENE = "scene"
+
+#: What a ScriptInfo registers: a Script class, a Columnar type, or an ArraySystem class.
+SCRIPT = "script"
+COLUMN = "column"
+SYSTEM = "system"
+_BASES = {SCRIPT: "engine.Script", COLUMN: "engine.components.columns.Columnar",
+          SYSTEM: "engine.systems.arrays.ArraySystem"}
 
 
 class ScriptLoadError(Exception):
@@ -64,11 +85,12 @@ def id_problem(script_id: str) -> str | None:
 
 @dataclass(slots=True, eq=False)
 class ScriptInfo:
-    """One registered script.
+    """One registered script (or columnar type, or array system: `kind`).
 
     origin: ``built-in``, ``package`` or ``scene``. package: the distribution that registers it
     (packages only). file: the module file (scene scripts only). target: the ``module:Class`` it
-    loads (for scene scripts, the module file's name until loaded).
+    loads (for scene scripts, the module file's name until loaded). kind: ``script``, ``column``
+    or ``system``; class_name: the class a scene-folder column or system is in its module.
     """
 
     id: str
@@ -76,9 +98,11 @@ class ScriptInfo:
     target: str
     package: str = ""
     file: Path | None = None
-    _load: Callable[[], type[Script]] | None = None
-    _cls: type[Script] | None = None
+    _load: Callable[[], Any] | None = None
+    _cls: type[Any] | None = None
     _trusted: bool = True
+    kind: str = SCRIPT
+    class_name: str = ""
 
     @property
     def label(self) -> str:
@@ -93,9 +117,9 @@ class ScriptInfo:
         """Whether the registry will load it (scene scripts: only from a trusted folder)."""
         return self._trusted
 
-    def load(self) -> type[Script]:
-        """The Script class (imported on first use). Raises ScriptLoadError (UntrustedError for a
-        scene script of an untrusted folder)."""
+    def load(self) -> type[Any]:
+        """The Script class (the Columnar or ArraySystem class for those kinds; imported on first
+        use). Raises ScriptLoadError (UntrustedError for a scene script of an untrusted folder)."""
         if self._cls is not None:
             return self._cls
         if not self._trusted:
@@ -107,8 +131,8 @@ class ScriptInfo:
             raise
         except Exception as error:
             raise ScriptLoadError(f"importing {self.target} raised {type(error).__name__}: {error}") from error
-        if not (isinstance(cls, type) and issubclass(cls, Script)):
-            raise ScriptLoadError(f"{self.target} is {cls!r}, not a subclass of engine.Script")
+        if not (isinstance(cls, type) and issubclass(cls, _base(self.kind))):
+            raise ScriptLoadError(f"{self.target} is {cls!r}, not a subclass of {_BASES[self.kind]}")
         self._cls = cls
         return cls
 
@@ -116,10 +140,16 @@ class ScriptInfo:
         """Declared parameters. For a scene script of an untrusted folder they are read from its
         source without running it (literal defaults; inherited ones are not seen)."""
         if self._trusted or self._cls is not None:
+            if self.kind == SYSTEM:
+                return {}
+            if self.kind == COLUMN:
+                from engine.components.columns import column_fields
+
+                return {name: f.param for name, f in column_fields(self.load()).items()}
             return parameters(self.load())
         assert self.file is not None
         try:
-            _, found = static_params(self.file.read_text(encoding="utf-8"))
+            _, found = static_params(self.file.read_text(encoding="utf-8"), self.class_name or None)
         except (OSError, SyntaxError, UnicodeDecodeError, ValueError):
             return {}
         return found
@@ -139,14 +169,23 @@ class Registry:
     problems: list[str] = field(default_factory=list)
     shadowed: list[tuple[ScriptInfo, ScriptInfo]] = field(default_factory=list)
     _by_id: dict[str, ScriptInfo] = field(default_factory=dict)
+    _systems: dict[str, ScriptInfo] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
-        for info in [*self._scene_scripts(), *_package_scripts(self.problems), *_builtin_scripts()]:
-            held = self._by_id.get(info.id)
+        found = [*self._scene_scripts(), *_package_scripts(self.problems), *_package_systems(self.problems),
+                 *_builtin_scripts(), *_builtin_systems()]
+        for info in found:
+            table = self._systems if info.kind == SYSTEM else self._by_id
+            held = table.get(info.id)
             if held is None:
-                self._by_id[info.id] = info
-            else:
+                table[info.id] = info
+            elif held._cls is None or held._cls is not info._cls:  # not one type named twice
                 self.shadowed.append((held, info))
+
+    def systems(self) -> list[ScriptInfo]:
+        """The array systems (kind ``system``): the scene folder's, then packages', then built-ins."""
+        rank = {SCENE: 0, PACKAGE: 1, BUILTIN: 2}
+        return sorted(self._systems.values(), key=lambda i: (rank[i.origin], i.id.lower()))
 
     @property
     def scripts_dir(self) -> Path | None:
@@ -189,6 +228,25 @@ class Registry:
                 self.problems.append(f"{file} links outside {folder} (to {file.resolve()}); refused")
                 continue
             package = _scene_package_name(real)
+            classes = _array_classes(file)
+            if classes:  # a module of array systems and columnar types: each class is one id
+                for class_name, kind in classes:
+                    if problem := id_problem(class_name):
+                        self.problems.append(f"{file}: class {class_name!r} is {problem}; not registered")
+                        continue
+                    out.append(
+                        ScriptInfo(
+                            id=class_name,
+                            origin=SCENE,
+                            target=f"{SCRIPTS_FOLDER}/{file.name}:{class_name}",
+                            file=file,
+                            _load=_scene_class_loader(package, real, name, class_name),
+                            _trusted=self.trusted,
+                            kind=kind,
+                            class_name=class_name,
+                        )
+                    )
+                continue
             out.append(
                 ScriptInfo(
                     id=name,
@@ -207,13 +265,58 @@ def _scene_package_name(folder: Path) -> str:
     return "_speculum_scene_" + hashlib.sha1(str(folder).encode()).hexdigest()[:12]
 
 
+def _import_scene_module(package: str, folder: Path, name: str) -> types.ModuleType:
+    if package not in sys.modules:
+        module = types.ModuleType(package, f"scripts of the scene folder {folder.parent}")
+        module.__path__ = [str(folder)]
+        sys.modules[package] = module
+    return importlib.import_module(f"{package}.{name}")
+
+
+def _scene_class_loader(package: str, folder: Path, name: str, class_name: str) -> Callable[[], Any]:
+    def load() -> Any:
+        return getattr(_import_scene_module(package, folder, name), class_name)
+
+    return load
+
+
+def _array_classes(file: Path) -> list[tuple[str, str]]:
+    """(class name, kind) of the public top-level ArraySystem and Columnar subclasses that `file`
+    defines, read from its source without running it; [] when it defines a Script (or none of
+    them, or does not parse): then it is a script module."""
+    try:
+        tree = ast.parse(file.read_text(encoding="utf-8"))
+    except (OSError, SyntaxError, UnicodeDecodeError, ValueError):
+        return []
+    out: list[tuple[str, str]] = []
+    for node in tree.body:
+        if not isinstance(node, ast.ClassDef) or node.name.startswith("_"):
+            continue
+        bases = [ast.unparse(b).split(".")[-1] for b in node.bases]
+        if any(b.endswith("Script") for b in bases):
+            return []
+        if "ArraySystem" in bases:
+            out.append((node.name, SYSTEM))
+        elif "Columnar" in bases:
+            out.append((node.name, COLUMN))
+    return out
+
+
+def _base(kind: str) -> type:
+    if kind == COLUMN:
+        from engine.components.columns import Columnar
+
+        return Columnar
+    if kind == SYSTEM:
+        from engine.systems.arrays import ArraySystem
+
+        return ArraySystem
+    return Script
+
+
 def _scene_loader(package: str, folder: Path, name: str, file: Path) -> Callable[[], type[Script]]:
     def load() -> type[Script]:
-        if package not in sys.modules:
-            module = types.ModuleType(package, f"scripts of the scene folder {folder.parent}")
-            module.__path__ = [str(folder)]
-            sys.modules[package] = module
-        module = importlib.import_module(f"{package}.{name}")
+        module = _import_scene_module(package, folder, name)
         classes = [
             v
             for k, v in vars(module).items()
@@ -252,6 +355,66 @@ def _package_scripts(problems: list[str]) -> list[ScriptInfo]:
             continue  # the same distribution found twice on sys.path
         seen[ep.name] = ep.value
         out.append(ScriptInfo(id=ep.name, origin=PACKAGE, target=ep.value, package=dist, _load=ep.load))
+    return out
+
+
+def _package_systems(problems: list[str]) -> list[ScriptInfo]:
+    """The array systems and columnar types of group ``speculum.systems`` (loaded now: a system's
+    query names its columnar types, which scenes name by id)."""
+    from engine.components.columns import Columnar, column_id
+    from engine.systems.arrays import ArraySystem
+
+    out: list[ScriptInfo] = []
+    seen: set[str] = set()
+    for ep in importlib.metadata.entry_points(group=SYSTEMS_ENTRY_POINT_GROUP):
+        dist = ep.dist.name if ep.dist is not None else "?"
+        where = f"package {dist}: entry point {ep.name!r} = {ep.value!r}"
+        if problem := id_problem(ep.name):
+            problems.append(f"{where}: the id is {problem}; skipped")
+            continue
+        if ep.name in seen:
+            continue  # the same distribution found twice on sys.path
+        seen.add(ep.name)
+        try:
+            cls = ep.load()
+        except Exception as error:
+            problems.append(f"{where}: importing it raised {type(error).__name__}: {error}; skipped")
+            continue
+        if isinstance(cls, type) and issubclass(cls, ArraySystem):
+            out.append(ScriptInfo(id=ep.name, origin=PACKAGE, target=ep.value, package=dist, _cls=cls, kind=SYSTEM))
+            out.extend(
+                ScriptInfo(id=column_id(t), origin=PACKAGE, target=f"{t.__module__}:{t.__qualname__}",
+                           package=dist, _cls=t, kind=COLUMN)
+                for t in cls.query if isinstance(t, type) and issubclass(t, Columnar)
+            )
+        elif isinstance(cls, type) and issubclass(cls, Columnar):
+            out.append(ScriptInfo(id=ep.name, origin=PACKAGE, target=ep.value, package=dist, _cls=cls, kind=COLUMN))
+        else:
+            problems.append(f"{where} is {cls!r}, neither an ArraySystem nor a Columnar class; skipped")
+    # A column both listed and named by a system's query is one type: keep its first entry.
+    unique: dict[tuple[str, str], ScriptInfo] = {}
+    for info in out:
+        held = unique.setdefault((info.kind, info.id), info)
+        if held is not info and held._cls is not info._cls:
+            problems.append(
+                f"package {info.package}: {info.kind} id {info.id!r} ({info.target}) is registered already as "
+                f"{held.target!r}; the first one is used"
+            )
+    return list(unique.values())
+
+
+def _builtin_systems() -> list[ScriptInfo]:
+    from engine.components.columns import Columnar, column_id
+    from engine.systems.spin import BUILTIN_SYSTEMS
+
+    out: list[ScriptInfo] = []
+    for i, cls in BUILTIN_SYSTEMS.items():
+        out.append(ScriptInfo(id=i, origin=BUILTIN, target=f"{cls.__module__}:{cls.__qualname__}", _cls=cls,
+                              kind=SYSTEM))
+        for t in cls.query:
+            if isinstance(t, type) and issubclass(t, Columnar):
+                out.append(ScriptInfo(id=column_id(t), origin=BUILTIN, target=f"{t.__module__}:{t.__qualname__}",
+                                      _cls=t, kind=COLUMN))
     return out
 
 

@@ -14,6 +14,11 @@ What goes wrong is reported, never raised, and the rest of the scene goes on:
   attribute; the default is used;
 - scene-folder scripts of an untrusted folder: ONE warning listing every prim and id that did
   not run, and how to trust the folder.
+
+An id in ``engine:scripts`` may name a columnar type (engine/components/columns.py) instead of a
+script: the entity gets a row of it, its fields set like parameters. attach_scene_scripts also
+makes the World run the registry's array systems (engine/systems/arrays.py), a scene folder's only
+when it is trusted (one warning names those that do not run).
 """
 
 from __future__ import annotations
@@ -28,7 +33,7 @@ from typing import Any
 from engine.components.scene import ScriptSpec
 from engine.scripts.base import Script, attach
 from engine.scripts.params import ParamError, format_value
-from engine.scripts.registry import SCENE, Registry, ScriptInfo, ScriptLoadError, id_problem
+from engine.scripts.registry import COLUMN, SCENE, Registry, ScriptInfo, ScriptLoadError, id_problem
 from engine.scripts.trust import Trust, decide, how_to_trust
 from engine.settings import default_catalog
 from engine.world import World
@@ -134,6 +139,12 @@ def plan_scene_scripts(
             f"the scene folder {folder} is not trusted, so {len(blocked)} of its script(s) do not run: "
             f"{listed}; {how_to_trust(folder)}"
         )
+    idle = [info.id for info in registry.systems() if info.origin == SCENE and not info.runs]
+    if idle and folder is not None:
+        report.warnings.append(
+            f"the scene folder {folder} is not trusted, so its array system(s) {', '.join(idle)} do not run; "
+            f"{how_to_trust(folder)}"
+        )
     return report
 
 
@@ -145,6 +156,9 @@ def attach_scene_scripts(
     that run to their entities, in the order each prim lists them. Logs the warnings and errors
     (logger ``engine.scripts.scene``) and returns the report. Call it once, after ``load_scene``.
     """
+    from engine.components.columns import columns
+    from engine.systems.arrays import install_systems
+
     report = plan_scene_scripts(world, scene, trust=trust, registry=registry, entities=entities)
     for use in report.uses:
         if use.status != RUNS or use.info is None:
@@ -152,12 +166,16 @@ def attach_scene_scripts(
         try:
             authored = {p.name: p.value for p in use.params if p.attribute is not None}
             instance = use.info.load()(**authored)  # defaults: Script.__init__ copies them
+            if use.info.kind == COLUMN:
+                columns(world).add(use.entity, instance)
+                continue
         except Exception as error:
             use.status, use.reason = ERROR, f"constructing it raised {type(error).__name__}: {error}"
             report.errors.append(f"{use.prim}: script {use.id!r} ({use.info.label}): {use.reason}")
             continue
         attach(world, use.entity, instance)
         use.instance = instance
+    report.errors.extend(install_systems(world, report.registry))
     for message in report.warnings:
         log.warning("%s", message)
     for message in report.errors:
