@@ -14,10 +14,11 @@ from collections.abc import Iterator
 from typing import Any, TypeVar, overload
 
 import esper
+import numpy as np
 
 from engine.components.render import DEFAULT_MATERIAL, DRAW_EDITS, Material, MeshData, TextureData
 from engine.components.scene import Prim
-from engine.components.transform import QuatLike, Transform, TransformStore, Vec3Like
+from engine.components.transform import NO_PARENT, QuatLike, Transform, TransformStore, Vec3Like
 from engine.timeline import Timeline
 
 log = logging.getLogger(__name__)
@@ -63,7 +64,6 @@ class CountedDict(dict[K, V]):
     def setdefault(self, key: K, default: Any = None) -> Any:
         DRAW_EDITS[0] += 1
         return super().setdefault(key, default)
-
 
 
 class World:
@@ -129,6 +129,44 @@ class World:
         self._by_path[path] = entity
         DRAW_EDITS[0] += 1
         return entity
+
+    def spawn_many(
+        self,
+        paths: list[str],
+        components: list[list[Any]],
+        parents: Any,
+        translation: Any,
+        rotation: Any,
+        scale: Any,
+        type_names: list[str],
+    ) -> list[int]:
+        """:meth:`spawn` for N prims at once (a scene load): the same entities, components and
+        transforms, with the transform rows allocated in one go and each entity made in one esper
+        call. `parents` (N,): the index in this batch of each one's parent (earlier in the batch),
+        or -1 for a root; translation (N, 3), rotation (N, 4) (w, x, y, z), scale (N, 3).
+        Raises ValueError, spawning nothing, when a path is taken (or given twice)."""
+        seen: set[str] = set()
+        for path in paths:
+            if path in self._by_path or path in seen:
+                raise ValueError(f"{self.name}: an entity for prim {path} already exists")
+            seen.add(path)
+        if not paths:
+            return []
+        self._switch()
+        index = np.asarray(parents, dtype=np.int64)
+        transforms = self.transforms.allocate_many(translation, rotation, scale, np.full(len(paths), NO_PARENT))
+        rows = np.array([t.row for t in transforms], dtype=np.int64)
+        has_parent = index >= 0
+        self.transforms.parent[rows[has_parent]] = rows[index[has_parent]]
+        entities = []
+        for path, transform, extra, type_name in zip(paths, transforms, components, type_names, strict=True):
+            name = path.rsplit("/", 1)[-1] or path
+            entity = esper.create_entity(Prim(path, name, type_name), transform, *extra)
+            self.transforms.assign(transform.row, entity)
+            self._by_path[path] = entity
+            entities.append(entity)
+        DRAW_EDITS[0] += 1
+        return entities
 
     def entity(self, path: str) -> int | None:
         """The entity of prim `path`, or None."""

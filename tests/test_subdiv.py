@@ -552,3 +552,34 @@ def test_a_subdivided_cube_renders_with_a_round_silhouette(tmp_path, renderer):
     sy, sx = np.nonzero(smooth)
     ratio = (sx.max() - sx.min() + 1) / (xs.max() - xs.min() + 1)
     assert ratio == pytest.approx(expected, abs=0.05)
+
+
+def test_many_small_subdivision_surfaces_share_a_scene_budget(tmp_path, monkeypatch) -> None:
+    from pxr import Gf, Sdf, Usd, UsdGeom
+
+    import engine.scene.load as load_module
+    from engine.scene import subdiv as subdiv_module
+    from engine.scene.load import load_scene
+    from engine.world import World
+
+    stage = Usd.Stage.CreateNew(str(tmp_path / "boxes.usda"))
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    corners = [(x, y, z) for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)]
+    quads = [0, 1, 3, 2, 4, 6, 7, 5, 0, 4, 5, 1, 2, 3, 7, 6, 0, 2, 6, 4, 1, 5, 7, 3]
+    for i in range(40):  # no subdivisionScheme: USD's default, catmullClark
+        box = UsdGeom.Mesh.Define(stage, f"/B{i}")
+        box.CreatePointsAttr([Gf.Vec3f(x + 2 * i, y, z) for x, y, z in corners])
+        box.CreateFaceVertexCountsAttr([4] * 6)
+        box.CreateFaceVertexIndicesAttr(quads)
+    stage.GetPrimAtPath("/B0").CreateAttribute("engine:subdivision:level", Sdf.ValueTypeNames.Int).Set(3)
+    stage.GetRootLayer().Save()
+    budget = 40 * 6 * 4 * 4  # every box at level 2 fits, at level 3 they would not
+    assert subdiv_module.scene_level_cap(stage, Usd.TimeCode.Default(), budget) == 2
+    assert subdiv_module.scene_level_cap(stage, Usd.TimeCode.Default(), 10**9) is None  # no cap needed
+    real = subdiv_module.scene_level_cap
+    monkeypatch.setattr(load_module, "scene_level_cap", lambda s, t: real(s, t, budget))
+    world = World("budget")
+    loaded = load_scene(tmp_path / "boxes.usda", world)
+    assert loaded.subdivided["/B1"] == ("catmullClark", 2)  # the rule asks a cube for 4: the budget keeps 2
+    assert loaded.subdivided["/B0"] == ("catmullClark", 3)  # an authored level is the user's
+    world.close()

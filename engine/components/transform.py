@@ -112,6 +112,45 @@ class TransformStore:
         self.hierarchy_changed = True
         return Transform(self, row)
 
+    def allocate_many(
+        self, translation: np.ndarray, rotation: np.ndarray, scale: np.ndarray, parents: np.ndarray
+    ) -> list[Transform]:
+        """Rows for N new transforms at once, as N calls of :meth:`allocate` would make them
+        (recycled rows first, the same float32 values), with no entity yet: :meth:`assign` names
+        them. translation (N, 3), rotation (N, 4) (w, x, y, z), scale (N, 3); parents (N,): the row
+        of each one's parent, or NO_PARENT. ValueError (nothing allocated) for a rotation that
+        cannot be normalised."""
+        n = len(parents)
+        q = np.asarray(rotation, dtype=np.float64).reshape(n, 4)
+        w, x, y, z = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
+        norm = np.sqrt(w * w + x * x + y * y + z * z)  # in _quat's order, so the same bits
+        bad = (norm == 0.0) | ~np.isfinite(norm)
+        if bad.any():
+            first = int(np.flatnonzero(bad)[0])
+            raise ValueError(f"rotation quaternion {tuple(float(c) for c in q[first])} cannot be normalised")
+        reused = [self._free.pop() for _ in range(min(n, len(self._free)))]
+        fresh = n - len(reused)
+        while self.count + fresh > self.capacity:
+            self._grow()
+        rows = np.array(reused + list(range(self.count, self.count + fresh)), dtype=np.int64)
+        self.count += fresh
+        self.alive[rows] = True
+        self.entity[rows] = -1
+        self.translation[rows] = np.asarray(translation, dtype=np.float64).reshape(n, 3)
+        self.rotation[rows] = q / norm[:, None]
+        self.scale[rows] = np.asarray(scale, dtype=np.float64).reshape(n, 3)
+        self.parent[rows] = parents
+        self.affine[rows] = _IDENTITY_AFFINE
+        self.dirty[rows] = True
+        self.any_dirty = True
+        self.hierarchy_changed = True
+        return [Transform(self, int(row)) for row in rows]
+
+    def assign(self, row: int, entity: int) -> None:
+        """Name the entity of a row :meth:`allocate_many` made."""
+        self.entity[row] = entity
+        self._row_of_entity[entity] = row
+
     def release(self, row: int) -> None:
         """Free a row. Its children must have been released or reparented first."""
         self.alive[row] = False

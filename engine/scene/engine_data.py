@@ -45,24 +45,33 @@ PREFIXES = ("engine:", "userProperties:engine:")
 LIGHT_DATA = ("shadows", "range")
 
 
-def engine_properties(prim: Any) -> dict[str, Any]:
+def engine_properties(prim: Any, names: list[str] | None = None) -> dict[str, Any]:
     """Name after ``engine:`` -> the authored property (attribute or relationship), ``engine:``
-    spelling first, then Blender's ``userProperties:engine:`` for names not already there."""
+    spelling first, then Blender's ``userProperties:engine:`` for names not already there.
+    `names`: the prim's authored property names (Usd.Prim.GetAuthoredPropertyNames, sorted as USD
+    sorts them), when the caller has them; most prims have none in the namespace, and cost one
+    scan of that list."""
+    if names is None:
+        names = prim.GetAuthoredPropertyNames()
     found: dict[str, Any] = {}
-    for namespace in ("engine", "userProperties:engine"):
-        for prop in prim.GetAuthoredPropertiesInNamespace(namespace):
-            name = str(prop.GetName())
-            short = name[len(namespace) + 1 :]
-            found.setdefault(short, prop)
+    for prefix in PREFIXES:
+        for name in names:
+            short = name[len(prefix):]
+            if name.startswith(prefix) and short not in found:
+                attribute = prim.GetAttribute(name)
+                found[short] = attribute if attribute else prim.GetRelationship(name)
     return found
 
 
 def read_engine_data(
-    prim: Any, time: Any, is_camera: bool, problems: Problems, catalog: Catalog
+    prim: Any, time: Any, is_camera: bool, problems: Problems, catalog: Catalog, names: list[str] | None = None
 ) -> tuple[list[Any], ScriptSpec | None]:
-    """(the settings components of `catalog` for a camera, else [];  the prim's ScriptSpec or None)."""
+    """(the settings components of `catalog` for a camera, else [];  the prim's ScriptSpec or None).
+    `names`: the prim's authored property names, when the caller has them."""
+    props = engine_properties(prim, names)
+    if not props and not is_camera:
+        return [], None
     path = str(prim.GetPath())
-    props = engine_properties(prim)
     effects = _effects(path, props, time, problems, catalog) if is_camera else []
     if not props:
         return effects, None

@@ -19,6 +19,14 @@ stage, parents before children:
   implicit surfaces, cameras, lights, point instancers, engine data. Shading prims (Material,
   NodeGraph, Shader) and GeomSubsets are skipped silently; other non-Xformable types are skipped
   with one warning per type.
+- The walk batches what can be batched (issue 18: 10,000 distinct meshes in about 2 s): each
+  prim's authored property names are read once, and attributes it does not author take their
+  schema fallbacks without being read; material bindings are computed for every gprim in one
+  UsdShade call; plain polygon meshes (no subdivision, authored normals, UVs, holes or subsets)
+  are triangulated, given normals and welded all together after the walk (mesh.read_polygons,
+  bit for bit what read_mesh makes of each); implicit prims of equal shapes share one mesh; and
+  the entities are spawned in one World.spawn_many. Warnings come in the same order as prim by
+  prim, since everything that can warn is still read during the walk.
 - The active camera: `camera` when given, else the first camera in traversal order, else a camera
   entity ``/__speculum_default_camera__`` framing the bounds of everything drawn (engine/scene/camera.py).
 
@@ -58,12 +66,12 @@ from engine.components.render import MeshRenderer, PointInstances
 from engine.components.scene import Prim
 from engine.scene import read, usd_log
 from engine.scene.camera import framing_camera
-from engine.scene.convert import Converter
+from engine.scene.convert import Converter, rename_meshes
 from engine.scene.layers import LayerError, open_error, preflight
 from engine.scene.lights import dome_pole_rotation, is_dome
 from engine.scene.materialx import DocumentUse
 from engine.scene.problems import Problem, Problems
-from engine.scene.subdiv import RefinerCache
+from engine.scene.subdiv import SCENE_FACE_BUDGET, RefinerCache, scene_level_cap
 from engine.scene.usd_text import safe_text
 from engine.scene.xform import compose, compose_many, decompose, decompose_many, stage_correction
 from engine.settings import Catalog, default_catalog
@@ -208,6 +216,12 @@ def load_scene(
 
     catalog = catalog if catalog is not None else default_catalog()
     converter = Converter(stage, world, time_code, up_axis, meters_per_unit, problems, catalog, subdivision_level)
+    if subdivision_level is None:
+        converter.refiners.level_cap = scene_level_cap(stage, time_code)
+        if converter.refiners.level_cap is not None:
+            log.info("%s: the subdivision surfaces' default levels are kept at most %d, so that together they "
+                     "make at most about %s faces (--subdivision or engine:subdivision:level asks for more)",
+                     file.name, converter.refiners.level_cap, f"{SCENE_FACE_BUDGET:,}")
     walker = _Walker(converter)
     if usd_log.HAVE_TRAP:
         with usd_log.capture() as walking:
@@ -287,6 +301,21 @@ def _layer_files(stage: Any) -> list[Path]:
 _SILENTLY_SKIPPED = (UsdShade.Material, UsdShade.NodeGraph, UsdShade.Shader, UsdGeom.Subset, UsdSkel.Animation,
                      UsdSkel.BlendShape)
 _HIDDEN_PURPOSES = ("guide", "proxy")
+
+
+def _kind(prim: Any) -> str:
+    """What the walk does with prims of `prim`'s type (IsA depends on the type only, so the walk
+    asks once per type name): ``xformable`` (an entity with its transform; ``dome`` for a
+    DomeLight, whose transform turns its pole onto the stage's up axis), ``group`` (typeless or
+    Scope: the identity), ``shading`` (skipped silently with its subtree) or ``other`` (skipped
+    with a warning)."""
+    if prim.IsA(UsdGeom.Xformable):
+        return "dome" if is_dome(prim) else "xformable"
+    if str(prim.GetTypeName()) == "" or prim.IsA(UsdGeom.Scope):
+        return "group"
+    if any(prim.IsA(schema) for schema in _SILENTLY_SKIPPED):
+        return "shading"
+    return "other"
 _IDENTITY = np.eye(4)
 
 
@@ -325,6 +354,8 @@ class _Walker:
         self._records: list[_Record] = []
         #: prim paths below an invisible prim (or invisible themselves)
         self._invisible: set[str] = set()
+        #: type name -> what the walk does with its prims (_kind)
+        self._kinds: dict[str, str] = {}
 
     def run(self) -> None:
         predicate = Usd.TraverseInstanceProxies(Usd.PrimIsDefined & ~Usd.PrimIsAbstract)
@@ -332,6 +363,7 @@ class _Walker:
         name = Path(self.stage.GetRootLayer().realPath or "scene").name
         task = progress.Task(f"loading {name}", None, "prims")  # shown only when the load takes a while
         counts = lambda: f"{len(self.converter.meshes)} meshes, {len(self.world.textures)} textures"  # noqa: E731
+        self.converter.batch = True  # meshes read together and implicit shapes shared: Converter.flush
         try:
             for prim in walk:
                 try:
@@ -345,8 +377,14 @@ class _Walker:
                 if not walked:
                     walk.PruneChildren()
                 task.advance(note=counts)
+            self.converter.batch = False
+            renames = self.converter.flush()
+            if renames:
+                for record in self._records:
+                    rename_meshes(record.components, renames)
             self.spawn()
         finally:
+            self.converter.batch = False
             task.finish()
 
     def visit(self, prim: Any) -> bool:
@@ -358,15 +396,21 @@ class _Walker:
         type_name = str(prim.GetTypeName())
         reset = False
         parent_path = path.rsplit("/", 1)[0] or "/"
-        if prim.IsA(UsdGeom.Xformable):
-            purpose = read.token(prim.GetAttribute("purpose"), self.time, self.problems, "default")
+        kind = self._kinds.get(type_name)
+        if kind is None:
+            kind = self._kinds[type_name] = _kind(prim)
+        names = prim.GetAuthoredPropertyNames()  # unauthored attributes need no reading: their fallbacks
+        if kind in ("xformable", "dome"):
+            purpose = "default"
+            if "purpose" in names:
+                purpose = read.token(prim.GetAttribute("purpose"), self.time, self.problems, "default")
             if purpose in _HIDDEN_PURPOSES:
                 self.problems.skip(path, f"purpose = {purpose}")
                 return False
             local, reset = read.local_transform(prim, self.time, self.problems)
-        elif type_name == "" or prim.IsA(UsdGeom.Scope):
+        elif kind == "group":
             local = _IDENTITY
-        elif any(prim.IsA(schema) for schema in _SILENTLY_SKIPPED):
+        elif kind == "shading":
             return False
         else:
             self.problems.once(
@@ -379,7 +423,7 @@ class _Walker:
             self.problems.skip(path, f"type {type_name} not handled")
             return False
         visible = parent_path not in self._invisible
-        if visible and prim.IsA(UsdGeom.Imageable):
+        if visible and "visibility" in names and prim.IsA(UsdGeom.Imageable):
             visible = prim.GetAttribute("visibility").Get(self.time) != UsdGeom.Tokens.invisible
         if not visible:
             self._invisible.add(path)
@@ -393,16 +437,17 @@ class _Walker:
                     path,
                     "model:drawMode",
                 )
-        if is_dome(prim):
+        if kind == "dome":
             turn = dome_pole_rotation(prim, self.converter.up_axis, self.time)
             if turn is not None:
                 local = local @ turn
-        result = self.converter.components(prim, visible)
+        result = self.converter.components(prim, visible, names)
         self._records.append(_Record(path, parent_path, type_name, local, reset, result.components, prim))
         return not result.prune
 
     def spawn(self) -> None:
-        """Decompose every recorded local matrix, then spawn the entities parents first."""
+        """Decompose every recorded local matrix, then spawn the entities parents first (in one
+        World.spawn_many)."""
         records = self._records
         if not records:
             return
@@ -426,22 +471,16 @@ class _Walker:
                     f"(relative error {trs.error[i]:.2g})",
                     record.path,
                 )
-        for i, record in enumerate(records):
-            self.world_matrices[record.path] = worlds[i]
-            parent = self.entities.get(record.parent)
-            try:
-                entity = self.world.spawn(
-                    record.path,
-                    *record.components,
-                    parent=parent,
-                    translation=trs.translation[i],
-                    rotation=trs.rotation[i],
-                    scale=trs.scale[i],
-                    type_name=record.type_name,
-                )
-            except ValueError as exc:
-                raise SceneError(f"{exc}; load a scene into an empty World") from None
-            self.entities[record.path] = entity
+        paths = [record.path for record in records]
+        for path, matrix in zip(paths, worlds, strict=True):
+            self.world_matrices[path] = matrix
+        try:
+            entities = self.world.spawn_many(paths, [record.components for record in records], parents,
+                                             trs.translation, trs.rotation, trs.scale,
+                                             [record.type_name for record in records])
+        except ValueError as exc:
+            raise SceneError(f"{exc}; load a scene into an empty World") from None
+        self.entities.update(zip(paths, entities, strict=True))
         self._records = []
 
     def _reset(self, i: int, record: _Record, parent: int, trs: Any, worlds: np.ndarray) -> None:

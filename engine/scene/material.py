@@ -88,6 +88,16 @@ def bound_material(prim: Any) -> Any:
     return material if material else None
 
 
+def bound_materials(prims: list[Any]) -> list[Any]:
+    """bound_material of each of `prims`, computed in one UsdShade call
+    (MaterialBindingAPI.ComputeBoundMaterials), which shares its binding and collection caches
+    between them: several times quicker than one call per prim on a large stage."""
+    if not prims:
+        return []
+    materials, _ = UsdShade.MaterialBindingAPI.ComputeBoundMaterials(prims, UsdShade.Tokens.preview)
+    return [material if material else None for material in materials]
+
+
 def read_material(material: Any, time: Any, textures: Textures, problems: Problems) -> MaterialInfo | None:
     """The Material of UsdShade.Material `material` at Usd.TimeCode `time`, or None when it has no
     UsdPreviewSurface (warned here, once per material; the caller uses displayColor)."""

@@ -267,6 +267,144 @@ def read_mesh(
     return MeshRead(data, scheme, rest_group, level, refined)
 
 
+@dataclass(slots=True)
+class Polygons:
+    """A polygonal mesh that :func:`read_polygons` converts together with others: what read_mesh
+    would read from it, already validated. points (P, 3) float64, counts (F,) int64 (every face 3
+    or more corners), corners (C,) int64 into the points; left_handed: its orientation."""
+
+    points: np.ndarray
+    counts: np.ndarray
+    corners: np.ndarray
+    left_handed: bool
+
+
+#: Primvars a plain polygon mesh may author: read_mesh reads them only into colours it is asked for.
+_PLAIN_PRIMVARS = frozenset(("primvars:displayColor", "primvars:displayOpacity", "primvars:displayColor:indices",
+                             "primvars:displayOpacity:indices"))
+
+
+def plain_polygons(mesh: Any, time: Any, problems: Problems, names: Any, uv_set: str | None = None) -> Polygons | None:
+    """The Polygons of UsdGeom.Mesh `mesh` when read_mesh (without subsets or colours) would make
+    of it nothing but fan triangles and smooth normals: ``subdivisionScheme = "none"``, no holes, no
+    authored normals, no UV primvar, valid data with no face under three corners. None otherwise
+    (read_mesh then reads it, with its warnings); nothing is warned here except what read_mesh
+    warns for such a mesh (a material's UV set it lacks). `names`: the prim's authored property
+    names (Usd.Prim.GetAuthoredPropertyNames), which decide most of this without reading values."""
+    if "subdivisionScheme" not in names or "holeIndices" in names or "normals" in names:
+        return None
+    for name in names:
+        if name.startswith("primvars:") and name not in _PLAIN_PRIMVARS:
+            return None
+    if mesh.GetSubdivisionSchemeAttr().Get(time) != UsdGeom.Tokens.none:
+        return None
+    left_handed = "orientation" in names and mesh.GetOrientationAttr().Get(time) == UsdGeom.Tokens.leftHanded
+    try:
+        points = _array(mesh.GetPointsAttr(), time, 3)
+        counts = _array(mesh.GetFaceVertexCountsAttr(), time, 0)
+        corners = _array(mesh.GetFaceVertexIndicesAttr(), time, 0)
+    except _WrongType:
+        return None
+    if not len(points) or not len(counts) or not len(corners):
+        return None
+    points = points.astype(np.float64)
+    counts = counts.astype(np.int64)
+    corners = corners.astype(np.int64)
+    if int(counts.min()) < 3 or int(counts.sum()) != corners.size or not np.isfinite(points).all():
+        return None
+    if int(corners.min()) < 0 or int(corners.max()) >= len(points):
+        return None
+    if uv_set:
+        _uv_primvar(mesh, uv_set, problems)  # finds none (no primvar above), warns as read_mesh does
+    return Polygons(points, counts, corners, left_handed)
+
+
+def read_polygons(meshes: list[Polygons]) -> list[MeshData]:
+    """The MeshData read_mesh makes of each of `meshes`, bit for bit, computed for all of them in
+    one vectorised pass: fans, smooth normals and the weld run over the concatenated arrays (every
+    face, point and vertex keeps to its own mesh), so a small mesh costs no fixed numpy overhead of
+    its own. Tens of thousands of 8-point boxes take a fraction of a second instead of seconds."""
+    n = len(meshes)
+    if not n:
+        return []
+    n_points = np.array([len(m.points) for m in meshes], dtype=np.int64)
+    n_faces = np.array([len(m.counts) for m in meshes], dtype=np.int64)
+    n_corners = np.array([len(m.corners) for m in meshes], dtype=np.int64)
+    point_start = np.cumsum(n_points) - n_points
+    points = np.concatenate([m.points for m in meshes])
+    counts = np.concatenate([m.counts for m in meshes])
+    corners = np.concatenate([m.corners for m in meshes]) + np.repeat(point_start, n_corners)
+
+    # Fans over every face, as indices into the concatenated corners (see read_mesh).
+    starts = np.cumsum(counts) - counts
+    fan = counts - 2
+    n_triangles = int(fan.sum())
+    tri_start = np.repeat(starts, fan)
+    k = np.arange(n_triangles) - np.repeat(np.cumsum(fan) - fan, fan)
+    triangles = np.stack([tri_start, tri_start + k + 1, tri_start + k + 2], axis=1)
+    face_start = np.cumsum(n_faces) - n_faces
+    per_mesh = np.add.reduceat(fan, face_start)  # triangles of each mesh
+    tri_mesh = np.repeat(np.arange(n), per_mesh)
+    flip = np.array([m.left_handed for m in meshes])
+    if flip.any():
+        flipped = flip[tri_mesh]
+        triangles[flipped] = triangles[flipped][:, [0, 2, 1]]
+    all_faces = np.arange(len(counts))
+    faces = (np.repeat(all_faces, fan), np.repeat(all_faces, counts))
+    normals = _smooth_normals(points, corners, triangles, faces)
+    positions = np.ascontiguousarray(points[corners], dtype=np.float32)
+
+    # The weld of each mesh (see _weld), its mesh number hashed in and checked so nothing crosses.
+    corner_mesh = np.repeat(np.arange(n, dtype=np.int64), n_corners)
+    words = np.ascontiguousarray(np.concatenate([positions, normals], axis=1)).view(np.uint32)
+    key = corner_mesh.astype(np.uint64)
+    for column in words.T:
+        key = (key ^ column.astype(np.uint64)) * np.uint64(0x100000001B3)
+    first, group = _groups(key)
+    if not (np.array_equal(words[first[group]], words) and np.array_equal(corner_mesh[first[group]], corner_mesh)):
+        return [_one_polygon_mesh(m) for m in meshes]  # a hash collision: mesh by mesh
+    order = np.argsort(first)
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    keep = first[order]  # ascending: each mesh's vertices in the order of their first use
+    kept_per_mesh = np.bincount(corner_mesh[keep], minlength=n)
+    kept_start = np.cumsum(kept_per_mesh) - kept_per_mesh
+    local = rank[group] - kept_start[corner_mesh]
+    indices = local[triangles].astype(np.uint32)
+    kept_positions, kept_normals = positions[keep], normals[keep]
+    tri_start_of = np.cumsum(per_mesh) - per_mesh
+    out = []
+    for i in range(n):
+        a, b = int(kept_start[i]), int(kept_start[i] + kept_per_mesh[i])
+        t = int(tri_start_of[i])
+        out.append(MeshData(
+            positions=kept_positions[a:b].copy(),
+            normals=kept_normals[a:b].copy(),
+            indices=indices[t:t + int(per_mesh[i])].copy(),
+        ))
+    return out
+
+
+def _one_polygon_mesh(mesh: Polygons) -> MeshData:
+    """read_polygons for one mesh (its slow path)."""
+    counts = mesh.counts
+    starts = np.cumsum(counts) - counts
+    fan = counts - 2
+    n_triangles = int(fan.sum())
+    tri_start = np.repeat(starts, fan)
+    k = np.arange(n_triangles) - np.repeat(np.cumsum(fan) - fan, fan)
+    triangles = np.stack([tri_start, tri_start + k + 1, tri_start + k + 2], axis=1)
+    if mesh.left_handed:
+        triangles = triangles[:, [0, 2, 1]]
+    faces = np.arange(len(counts))
+    normals = _smooth_normals(mesh.points, mesh.corners, triangles, (np.repeat(faces, fan), np.repeat(faces, counts)))
+    return _weld(MeshData(
+        positions=np.ascontiguousarray(mesh.points[mesh.corners], dtype=np.float32),
+        normals=np.ascontiguousarray(normals, dtype=np.float32),
+        indices=np.ascontiguousarray(triangles, dtype=np.uint32),
+    ))[0]
+
+
 @dataclass(frozen=True, slots=True)
 class Refined:
     """What re-placing a subdivision surface's vertices needs (see refined_vertices): its Refiner,
@@ -466,7 +604,8 @@ def _subdivide(
             path,
         )
         scheme = "catmullClark"
-    level = _subdivision_level(mesh, time, problems, scheme, cage_counts, cage_corners, points, override)
+    level = _subdivision_level(mesh, time, problems, scheme, cage_counts, cage_corners, points, override,
+                               refiners.level_cap)
     if level == 0:
         return None
     arrays = []
@@ -491,9 +630,11 @@ def _subdivide(
 
 
 def _subdivision_level(mesh: Any, time: Any, problems: Problems, scheme: str, counts: np.ndarray,
-                       corners: np.ndarray, points: np.ndarray, override: int | None) -> int:
-    """The level to refine to: `override`, else the prim's LEVEL_ATTRIBUTES, else the default rule;
-    an asked-for level whose mesh would have more than subdiv.FACE_LIMIT faces is lowered (warned)."""
+                       corners: np.ndarray, points: np.ndarray, override: int | None,
+                       cap: int | None = None) -> int:
+    """The level to refine to: `override`, else the prim's LEVEL_ATTRIBUTES, else the default rule
+    kept at most `cap` (the scene's budget, subdiv.scene_level_cap); an asked-for level whose mesh
+    would have more than subdiv.FACE_LIMIT faces is lowered (warned)."""
     level: int | None = None
     if override is not None:
         level = min(max(int(override), 0), subdiv.MAX_LEVEL)
@@ -506,7 +647,8 @@ def _subdivision_level(mesh: Any, time: Any, problems: Problems, scheme: str, co
                 level = int(read.number(attr, time, problems, default, ge=0, le=subdiv.MAX_LEVEL, kind="int"))
                 break
     if level is None:
-        return subdiv.default_level(scheme, counts, corners, points)
+        level = subdiv.default_level(scheme, counts, corners, points)
+        return level if cap is None else min(level, cap)
     asked = level
     while level > 0 and corners.size * 4 ** (level - 1) > subdiv.FACE_LIMIT:
         level -= 1

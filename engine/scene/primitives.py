@@ -40,43 +40,94 @@ def is_primitive(prim: Any) -> bool:
     return str(prim.GetTypeName()) in TYPES
 
 
+#: What an implicit surface's tessellation is made from: (type name, ((parameter, value), ...)).
+Shape = tuple[str, tuple[tuple[str, Any], ...]]
+
+
+#: (type name, attribute) -> the schema's fallback dimension (the schemas do not change in a process).
+_FALLBACKS: dict[tuple[str, str], float] = {}
+
+
 def tessellate(prim: Any, time: Any, problems: Problems) -> MeshData:
     """The MeshData of implicit-surface prim `prim` (one of :data:`TYPES`) at `time`. A dimension
     that is not a finite number in [0, read.MAX_MATRIX_ENTRY] is the schema's fallback (warned)."""
+    return build(shape(prim, time, problems))
+
+
+def shape(prim: Any, time: Any, problems: Problems) -> Shape:
+    """Everything :func:`build` reads of implicit-surface prim `prim` at `time`: its type, ``axis``
+    where the type has one, and its dimensions, each checked (see tessellate; the warnings are the
+    prim's). Two prims of equal shapes tessellate to identical MeshData, so a load shares one mesh
+    between them (engine/scene/convert.py); nothing else of the prim (colours, doubleSided, its
+    material) enters the tessellation."""
     kind = str(prim.GetTypeName())
-    definition = prim.GetPrimDefinition()
 
     def get(name: str) -> float:
-        fallback = definition.GetAttributeFallbackValue(name)
-        default = float(fallback) if fallback is not None else 1.0
+        default = _FALLBACKS.get((kind, name))
+        if default is None:
+            fallback = prim.GetPrimDefinition().GetAttributeFallbackValue(name)
+            default = _FALLBACKS[(kind, name)] = float(fallback) if fallback is not None else 1.0
         return read.number(prim.GetAttribute(name), time, problems, default, ge=0, le=read.MAX_MATRIX_ENTRY)
 
+    if kind not in TYPES:
+        raise ValueError(f"{prim.GetPath()}: {kind} is not an implicit surface this module tessellates")
     axis = "Z"
     if kind not in ("Sphere", "Cube"):
         axis = read.token(prim.GetAttribute("axis"), time, problems, "Z", ("X", "Y", "Z"))
+    # Read in the order (and as often) as tessellation always has, so the warnings stay the same.
     if kind == "Sphere":
-        mesh = sphere(get("radius"))
+        params: tuple[tuple[str, Any], ...] = (("radius", get("radius")),)
     elif kind == "Cube":
-        size = get("size")
+        params = (("size", get("size")),)
+    elif kind in ("Cylinder", "Capsule"):
+        radius, _, height = get("radius"), get("radius"), get("height")
+        params = (("radius", radius), ("height", height))
+    elif kind in ("Cylinder_1", "Capsule_1"):
+        params = (("radiusBottom", get("radiusBottom")), ("radiusTop", get("radiusTop")), ("height", get("height")))
+    elif kind == "Cone":
+        params = (("radius", get("radius")), ("height", get("height")))
+    else:  # Plane
+        params = (("width", get("width")), ("length", get("length")))
+    if kind != "Cube" and kind != "Sphere":
+        params = (("axis", axis), *params)
+    return kind, params
+
+
+def shape_name(of: Shape) -> str:
+    """A readable key for a mesh tessellated from `of`, which no prim path can equal:
+    ``Cube(size=1.0)``, ``Cylinder(axis='Y', radius=0.5, height=2.0)`` (values by repr, exact)."""
+    kind, params = of
+    return f"{kind}({', '.join(f'{name}={value!r}' for name, value in params)})"
+
+
+def build(of: Shape) -> MeshData:
+    """The MeshData of shape `of` (see :func:`shape`); a new one every call."""
+    kind, params = of
+    p = dict(params)
+    axis = p.get("axis", "Z")
+    if kind == "Sphere":
+        mesh = sphere(p["radius"])
+    elif kind == "Cube":
+        size = p["size"]
         if size <= 0:
             return _empty()
         mesh = box(size)
         assert mesh.uvs is not None
         mesh.tangents = tangent_frames(mesh.positions, mesh.normals, mesh.uvs, mesh.indices, np.arange(24))
     elif kind == "Cylinder":
-        mesh = cylinder(get("radius"), get("radius"), get("height"))
+        mesh = cylinder(p["radius"], p["radius"], p["height"])
     elif kind == "Cylinder_1":
-        mesh = cylinder(get("radiusBottom"), get("radiusTop"), get("height"))
+        mesh = cylinder(p["radiusBottom"], p["radiusTop"], p["height"])
     elif kind == "Cone":
-        mesh = cylinder(get("radius"), 0.0, get("height"))
+        mesh = cylinder(p["radius"], 0.0, p["height"])
     elif kind == "Capsule":
-        mesh = capsule(get("radius"), get("radius"), get("height"))
+        mesh = capsule(p["radius"], p["radius"], p["height"])
     elif kind == "Capsule_1":
-        mesh = capsule(get("radiusBottom"), get("radiusTop"), get("height"))
+        mesh = capsule(p["radiusBottom"], p["radiusTop"], p["height"])
     elif kind == "Plane":
-        return plane(get("width"), get("length"), axis)
+        return plane(p["width"], p["length"], axis)
     else:
-        raise ValueError(f"{prim.GetPath()}: {kind} is not an implicit surface this module tessellates")
+        raise ValueError(f"{kind} is not an implicit surface this module tessellates")
     return _onto_axis(mesh, axis)
 
 

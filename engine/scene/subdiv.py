@@ -76,6 +76,7 @@ import math
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numba
 import numpy as np
@@ -90,6 +91,10 @@ MAX_LEVEL = 8
 DEFAULT_MAX_LEVEL = 4
 #: The default level is lowered while the refined mesh has more faces than this (each 2 triangles).
 FACE_BUDGET = 1 << 20
+#: The default levels of a whole scene are capped so that all its subdivision surfaces together make
+#: at most about this many faces (2^21: 4M triangles): ten thousand small cages (a box each, whose own
+#: rule asks for level 4) would otherwise be 15M faces. See scene_level_cap.
+SCENE_FACE_BUDGET = 1 << 21
 #: An asked-for level (engine:subdivision:level, the global setting) is lowered while the refined
 #: mesh would have more faces than this (2^24: 32M triangles, about 1.5 GB of vertex data).
 FACE_LIMIT = 1 << 24
@@ -849,6 +854,37 @@ class Refiner:
         return sum(a.nbytes for a in arrays)
 
 
+def scene_level_cap(stage: Any, time: Any, budget: int = SCENE_FACE_BUDGET) -> int | None:
+    """The highest default level at which every subdivision surface of `stage` at that level
+    together has at most `budget` faces (their cage faces times 4^level), or None when no cap is
+    needed (at DEFAULT_MAX_LEVEL they fit). One cheap read of each Mesh's scheme and face count,
+    before the meshes are converted, so the cap does not depend on the order they come in."""
+    from pxr import Usd, UsdGeom
+
+    faces = 0
+    predicate = Usd.TraverseInstanceProxies(Usd.PrimIsDefined & Usd.PrimIsActive & ~Usd.PrimIsAbstract)
+    seen: set[str] = set()
+    for prim in Usd.PrimRange.Stage(stage, predicate):
+        if not prim.IsA(UsdGeom.Mesh):
+            continue
+        mesh = UsdGeom.Mesh(prim)
+        if str(mesh.GetSubdivisionSchemeAttr().Get(time)) in ("none", "None", ""):
+            continue
+        source = prim.GetPrimInPrototype() if prim.IsInstanceProxy() else prim
+        key = str(source.GetPath())
+        if key in seen:  # an instance's mesh is refined once
+            continue
+        seen.add(key)
+        counts = mesh.GetFaceVertexCountsAttr().Get(time)
+        faces += 4 * len(counts) if counts is not None else 0  # the first level makes quads of n-gons
+    if faces == 0 or faces * 4 ** (DEFAULT_MAX_LEVEL - 1) <= budget:
+        return None
+    level = DEFAULT_MAX_LEVEL
+    while level > 0 and faces * 4 ** (level - 1) > budget:
+        level -= 1
+    return level
+
+
 class RefinerCache:
     """Refiners of one load (or one animation), by a hash of what they were built from (face sizes,
     indices, scheme, level, creases, boundary rule, holes). While in use (a load) the least
@@ -862,6 +898,8 @@ class RefinerCache:
         self.limit_bytes = limit_bytes
         self._items: OrderedDict[bytes, Refiner] = OrderedDict()
         self._bytes = 0
+        #: The highest level the default rule may pick for this scene (scene_level_cap; None: none).
+        self.level_cap: int | None = None
         #: how many refiners were built and how many found (for tests and benchmarks)
         self.built = 0
         self.hits = 0
