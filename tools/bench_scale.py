@@ -29,7 +29,8 @@ sys.path.insert(0, str(REPO / "tools"))
 from scale_scene import MATERIALS, write_scene  # noqa: E402
 
 
-def speculum_frame(scene: Path, size: tuple[int, int], frames: int) -> dict[str, float]:
+def speculum_frame(scene: Path, size: tuple[int, int], frames: int,
+                   overrides: list[str] | None = None) -> dict[str, float]:
     from engine.app import App
     from engine.render.gpu import create_context
     from engine.render.renderer import Renderer
@@ -39,6 +40,10 @@ def speculum_frame(scene: Path, size: tuple[int, int], frames: int) -> dict[str,
     t0 = time.perf_counter()
     world, loaded = open_scene(scene)
     load = time.perf_counter() - t0
+    if overrides:
+        from engine.session import apply_camera_overrides
+
+        apply_camera_overrides(world, overrides)
     ctx = create_context()
     renderer = Renderer(ctx, size=size)
     app = App(world, render=RenderSystem(renderer), animator=start_animation(world, loaded))
@@ -163,15 +168,20 @@ def main() -> None:
         s100 = speculum_frame(small, size, args.frames)  # type: ignore[arg-type]
         s10k = speculum_frame(big, size, args.frames)  # type: ignore[arg-type]
         sc = speculum_frame(cubes, (64, 64), args.frames)
+        off = ["shadows.enabled=false", "ssao.enabled=false", "ssr.enabled=false"]
+        s100_off = speculum_frame(small, size, args.frames, off)  # type: ignore[arg-type]
+        s10k_off = speculum_frame(big, size, args.frames, off)  # type: ignore[arg-type]
     rows.append(("Speculum, 100 boxes", s100["load_s"], s100["frame_ms"]))
     rows.append(("Speculum, 10,000 boxes", s10k["load_s"], s10k["frame_ms"]))
+    rows.append(("Speculum, 100 boxes, shadows, SSAO and SSR off", s100_off["load_s"], s100_off["frame_ms"]))
+    rows.append(("Speculum, 10,000 boxes, shadows, SSAO and SSR off", s10k_off["load_s"], s10k_off["frame_ms"]))
     for flatten in (False, True):
         for boxes in (100, 10_000):
             build, frame = panda_frame(size, boxes, args.frames, flatten)  # type: ignore[arg-type]
             rows.append((f"Panda3D, {boxes:,} boxes, {'flattened' if flatten else 'one NodePath each'}", build, frame))
     ratio = s10k["frame_ms"] / s100["frame_ms"]
     if args.markdown:
-        print(f"| {args.size}, every default effect | load or build (s) | frame (ms) | frames per second |")  # noqa: T201
+        print(f"| {args.size} | load or build (s) | frame (ms) | frames per second |")  # noqa: T201
         print("|---|---|---|---|")  # noqa: T201
         for name, load, frame in rows:
             print(f"| {name} | {load:.2f} | {frame:.1f} | {1e3 / frame:.1f} |")  # noqa: T201
