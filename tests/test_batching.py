@@ -171,10 +171,14 @@ def test_a_steady_frame_reads_no_entity_and_an_edit_is_seen_the_next_frame(tmp_p
     app.step(1 / 60)
     app.step(1 / 60)
     assert not plans  # nothing changed: the plan of the first frame serves
-    box = world.entity("/Boxes/B4")
+    box = world.entity("/Boxes/B4")  # a Plain box
+    merged_before = {key[0]: g.mesh_key for key, g in system._batcher.groups.items()}
     world.component(box, MeshRenderer).visible = False  # an edit in place, as a script makes it
     app.step(1 / 60)
     assert len(plans) == 1
+    merged_after = {key[0]: g.mesh_key for key, g in system._batcher.groups.items()}
+    assert merged_after["/Looks/Bumpy"] == merged_before["/Looks/Bumpy"]  # the other group is not merged again
+    assert merged_after["/Looks/Plain"] != merged_before["/Looks/Plain"]
     rows = np.concatenate([g.rows for g in system._batcher.groups.values()]).tolist()
     assert world.component(box, Transform).row not in rows
     assert all(d.mesh_key != world.component(box, MeshRenderer).mesh for d in system.last_frame.draws)

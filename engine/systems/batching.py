@@ -65,6 +65,8 @@ class Group:
     mesh: MeshData
     material: Material
     double_sided: bool
+    #: the members' MeshData versions when merged
+    versions: tuple[int, ...] = ()
 
 
 class StaticBatcher:
@@ -128,6 +130,10 @@ class StaticBatcher:
         return [c for c in self._candidates if c.row not in inside]
 
     def _regroup(self, affine: np.ndarray, only: set[tuple[Any, ...]] | None = None) -> None:
+        """Merge the groups again (`only` those keys; None: all, after a new plan). A group whose
+        members are the same entities with the same meshes and material as before, and still where
+        they were merged, keeps its merged mesh: a new plan (one animated mesh elsewhere) merges
+        only what changed."""
         out = set(self._out_rows.tolist())
         by_group: dict[tuple[Any, ...], list[Candidate]] = {}
         for candidate in self._candidates:
@@ -136,6 +142,7 @@ class StaticBatcher:
             if candidate.row in out or len(candidate.mesh.positions) > MAX_MEMBER_VERTICES:
                 continue
             by_group.setdefault(candidate.group, []).append(candidate)
+        old = self.groups
         if only is None:
             self.groups = {}
         else:
@@ -145,10 +152,24 @@ class StaticBatcher:
             if len(members) < MERGE_MIN:
                 continue
             rows = np.asarray([m.row for m in members], dtype=np.int64)
+            before = old.get(key)
+            if only is None and before is not None and _same_members(before, members, rows) and \
+                    (affine[rows] == before.affine).all():
+                self.groups[key] = before
+                continue
             self.generation += 1
             mesh = merge([m.mesh for m in members], affine[rows])
             self.groups[key] = Group(key, rows, affine[rows].copy(), members, f"merged:{self.generation}", mesh,
-                                     members[0].material, bool(key[1]))
+                                     members[0].material, bool(key[1]), tuple(m.mesh.version for m in members))
+
+
+def _same_members(group: Group, members: list[Candidate], rows: np.ndarray) -> bool:
+    """Whether `members` are `group`'s own: the same rows, meshes (and versions) and material."""
+    if len(group.members) != len(members) or not np.array_equal(group.rows, rows):
+        return False
+    return all(a.mesh is b.mesh and a.material is b.material and a.mesh_key == b.mesh_key
+               for a, b in zip(group.members, members, strict=True)) and \
+        all(a.mesh.version == v for a, v in zip(members, group.versions, strict=True))
 
 
 def merge(meshes: list[MeshData], affine: np.ndarray) -> MeshData:
