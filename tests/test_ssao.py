@@ -30,10 +30,11 @@ from engine.world import World
 
 SIZE = (128, 96)
 RADIUS = 1.0
-#: The two modes the issue sets the bar for, and the half-resolution variant of each.
+#: The two modes the issue sets the bar for at full size, and the half-size variant of each (the
+#: GTAO default: tests below).
 MODES = {
-    "gtao": SSAO(mode="gtao", radius=RADIUS),
-    "hemisphere-144": SSAO(mode="hemisphere", samples=144, radius=RADIUS),
+    "gtao": SSAO(mode="gtao", radius=RADIUS, half_res=False),
+    "hemisphere-144": SSAO(mode="hemisphere", samples=144, radius=RADIUS, half_res=False),
     "gtao-half": SSAO(mode="gtao", radius=RADIUS, half_res=True),
     "hemisphere-16-half": SSAO(mode="hemisphere", samples=16, radius=RADIUS, half_res=True),
 }
@@ -186,6 +187,40 @@ def test_error_against_the_ray_traced_reference(renderer: Renderer, scene: str, 
     values = ao[drawn]
     means = [values[open_floor & (distance >= lo) & (distance < hi)].mean() for lo, hi in bins]
     assert means[0] < means[1] - 0.05 and means[1] < means[2], means
+
+
+def test_contact_occlusion_at_the_default_quality_is_within_a_tenth_of_the_reference(gl_ctx) -> None:
+    """Near the contact of a 1 m ball resting on a floor (where the ray-traced AO is below 0.8) the
+    default GTAO is on average at most 0.10 brighter than the reference; the old default, 2 slices
+    x 4 steps at full size, was 0.17 brighter there."""
+    renderer = Renderer(gl_ctx, (192, 144))
+    try:
+        def ball(settings: SSAO) -> World:
+            w = camera_world((0.0, 2.0, 5.5), (0.0, 0.8, 0.0), Lighting(view="ao"), Tonemap(), settings,
+                             camera=Camera(vertical_fov=0.7))
+            w.meshes["sphere"] = geometry.uv_sphere(1.0, segments=64, rings=32)
+            w.meshes["floor"] = geometry.plane(10.0)
+            w.spawn("/ball", MeshRenderer("sphere"), translation=(0.0, 1.0, 0.0))
+            w.spawn("/floor", MeshRenderer("floor"))
+            return w
+
+        biases = {}
+        ref = None
+        for name, settings in (("default", SSAO(radius=1.0)),
+                               ("old", SSAO(radius=1.0, slices=2, steps=4, half_res=False))):
+            w = ball(settings)
+            system = render_world(renderer, w)
+            ao = ssao_pass(renderer).read()
+            if ref is None:
+                assert system.last_frame is not None
+                ref = reference_ao(renderer, system.last_frame, w, 1.0)
+            near = np.isfinite(ref) & (ref < 0.8)
+            assert near.sum() > 500
+            biases[name] = float((ao - ref)[near].mean())
+        assert abs(biases["default"]) <= 0.10, biases
+        assert biases["old"] > 0.12, biases  # the measurement sees what the issue saw
+    finally:
+        renderer.release()
 
 
 def test_blur_does_not_cross_a_depth_discontinuity(gl_ctx: moderngl.Context) -> None:

@@ -39,8 +39,9 @@ def modes() -> dict[str, object]:
         "hemisphere 1024, full, no blur": SSAO(mode="hemisphere", samples=1024, blur=False),
         "hemisphere 16, half, blur": SSAO(mode="hemisphere", samples=16, half_res=True),
         "GTAO 2x4, half, blur": SSAO(mode="gtao", slices=2, steps=4, half_res=True),
-        "GTAO 2x4, full, blur (default)": SSAO(mode="gtao", slices=2, steps=4),
-        "GTAO 4x8, full, blur": SSAO(mode="gtao", slices=4, steps=8),
+        "GTAO 2x4, full, blur (the default before)": SSAO(mode="gtao", slices=2, steps=4, half_res=False),
+        "GTAO 4x8, full, blur": SSAO(mode="gtao", slices=4, steps=8, half_res=False),
+        "GTAO 2x16, half, blur (default)": SSAO(mode="gtao", slices=2, steps=16, half_res=True),
     }
 
 
@@ -133,6 +134,9 @@ def timings(scene: Path, size: tuple[int, int], rounds: int) -> dict[str, dict[s
             renderer.profile = False
             frame = system.last_frame
             assert frame is not None
+            if settings is None:  # no SSAO: no pass to run again
+                samples[name]["wall"].append(0.0)
+                continue
             ctx.finish()
             t0 = time.perf_counter()
             step.run(frame)

@@ -406,7 +406,15 @@ class SSAO(Effect):
         2, "GTAO mode: screen-space slice directions per pixel.", unit="count", ge=1, le=16, define="SLICES"
     )
     steps: int = setting(
-        4, "GTAO mode: depth samples per side of each slice.", unit="count", ge=1, le=64, define="STEPS"
+        16,
+        "GTAO mode: depth samples per side of each slice. Near a contact the horizon is found only by "
+        "fine steps: on a 1 m ball resting on a floor, where the ray-traced AO is below 0.8, 2 x 4 "
+        "full size is 0.17 too bright on average, 2 x 16 at half size 0.06 for the same samples a "
+        "pixel (tests/test_ssao.py).",
+        unit="count",
+        ge=1,
+        le=64,
+        define="STEPS",
     )
     radius: float = setting(
         0.5,
@@ -470,9 +478,9 @@ class SSAO(Effect):
         le=1,
     )
     half_res: bool = setting(
-        False,
+        True,
         "Compute (and blur) the occlusion at half the width and height, then upsample it with depth- "
-        "and normal-aware weights.",
+        "and normal-aware weights (a quarter of the pixels: the default spends them on steps).",
         compile_time=True,
     )
     apply: str = setting(
