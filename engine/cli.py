@@ -656,9 +656,9 @@ def _scripts(args: argparse.Namespace) -> int:
         registry = report.registry
     else:
         registry = Registry()
-    lines = ["available scripts:"]
+    lines = ["available scripts (and columnar components, marked column):"]
     for info in registry:
-        where = f"{info.label} ({info.target})"
+        where = f"{info.label} ({info.target})" + (", column" if info.kind == "column" else "")
         if not info.runs:
             where += "; the folder is not trusted: parameters read from the source, not run"
         lines.append(f"  {info.id}  {where}")
@@ -668,6 +668,10 @@ def _scripts(args: argparse.Namespace) -> int:
             lines.append(f"    cannot be loaded: {error}")
             continue
         lines.extend(f"    {p.describe()}" for p in params.values())
+    systems = registry.systems()
+    if systems:
+        lines.append("array systems (they run over every entity with their columns):")
+        lines += [f"  {info.id}  {info.label} ({info.target})" for info in systems]
     for winner, hidden in registry.shadowed:
         lines.append(f"  ({winner.id} from {winner.label} hides the one from {hidden.label})")
     if report is None and registry.problems:

@@ -430,3 +430,13 @@ def test_the_documented_example_runs() -> None:
     app.run(4, dt=0.5)
     np.testing.assert_allclose(world.component(e, Transform).world_position, (2.0, 0.0, -4.0), atol=1e-6)
     app.close()
+
+
+def test_speculum_scripts_lists_columns_and_array_systems(capsys) -> None:
+    from engine.cli import main
+
+    assert main(["scripts"]) == 0
+    out = capsys.readouterr().out
+    assert "Spin  built-in (engine.systems.spin:Spin), column" in out
+    systems = out.split("array systems (they run over every entity with their columns):\n", 1)[1]
+    assert systems.splitlines()[0].strip() == "Spinner  built-in (engine.systems.spin:Spinner)"
