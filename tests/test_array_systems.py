@@ -440,3 +440,20 @@ def test_speculum_scripts_lists_columns_and_array_systems(capsys) -> None:
     assert "Spin  built-in (engine.systems.spin:Spin), column" in out
     systems = out.split("array systems (they run over every entity with their columns):\n", 1)[1]
     assert systems.splitlines()[0].strip() == "Spinner  built-in (engine.systems.spin:Spinner)"
+
+
+def test_a_reload_that_changes_a_column_value_reaches_the_row(tmp_path: Path) -> None:
+    from engine.scene.reconcile import SceneReloader
+
+    scene = write_usda(tmp_path / "game" / "scene.usda", {
+        "Fast": ['custom string[] engine:scripts = ["Spin"]', "custom float engine:Spin:speed = 90"],
+    })
+    world = World("reload")
+    loaded = load_scene(scene, world)
+    attach_scene_scripts(world, scene)
+    entity = world.entity("/World/Fast")
+    assert columns(world).get(entity, Spin).speed == 90.0  # type: ignore[union-attr]
+    scene.write_text(scene.read_text().replace("engine:Spin:speed = 90", "engine:Spin:speed = 30"))
+    assert SceneReloader(world, loaded).reload({scene}).error is None
+    assert columns(world).get(entity, Spin).speed == 30.0  # type: ignore[union-attr]
+    world.close()

@@ -478,10 +478,32 @@ def _destroy_scripts(world: World, entity: int) -> None:
 
 
 def _update_script_params(world: World, entity: int, spec: ScriptSpec) -> None:
-    """New ``engine:<id>:<param>`` values reach the live script instances (in place, state kept)."""
+    """New ``engine:<id>:<param>`` values reach the live script instances (in place, state kept)
+    and the entity's rows of the columnar components the spec names (engine/components/columns.py)."""
+    from engine.components.columns import column_fields, existing_columns
     from engine.scripts import Scripts, parameters
     from engine.scripts.params import ParamError
 
+    store = existing_columns(world)
+    for cls in list(store.tables) if store is not None else []:
+        assert store is not None
+        column_id = cls.column_id or cls.__name__
+        authored = spec.params.get(column_id)
+        if not authored or not store.has(entity, cls):
+            continue
+        row = store.get(entity, cls)
+        assert row is not None  # has() above
+        fields = column_fields(cls)
+        for name, (attribute, value) in authored.items():
+            f = fields.get(name)
+            if f is None:
+                log.warning("%s: %s: %s has no field %r; ignored", world.path_of(entity), attribute, column_id, name)
+                continue
+            try:
+                setattr(row, name, f.param.coerce(value))
+            except ParamError as error:
+                log.warning("%s: %s: %s; keeping %r", world.path_of(entity), attribute, error, getattr(row, name))
+        store.add(entity, row)
     holder = world.try_component(entity, Scripts)
     if holder is None:
         return
