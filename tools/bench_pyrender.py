@@ -11,15 +11,15 @@ handed to pyrender as the FrameData Speculum draws from: every draw's mesh (posi
 uvs, each GeomSubset group its own primitive), world matrix, material (base colour, metallic and
 roughness factors; their textures, packed as glTF wants: metallic in blue, roughness in green;
 normal and emissive maps), the directional lights, the camera; pyrender's ambient light is the
-environment's mean radiance (it has no image-based light). Speculum renders with everything it
-does by default (shadows, IBL, sky), SSAO and SSR off (they do not exist yet).
+environment's mean radiance (it has no image-based light). Speculum is timed doing what it does by
+default (shadows, SSAO, SSR, IBL, sky), then with SSAO and SSR off, then with shadows, SSAO and SSR
+off (IBL and sky only), the settings switched on the camera between frames.
 
 A frame, for both: draw and read the 8-bit image back to the host (pyrender's render() also
-reads depth; Speculum's frame is RenderSystem.process + read_ldr, with ctx.finish()). Speculum is
-timed twice a round: with its shadow atlas kept (nothing moved: the atlas of the last frame is
-reused) and redrawn (ShadowPass.cache off: what every frame costs while the camera or the scene
-moves). Rounds alternate the renderers; the figures are medians, the ratios medians of per-round
-ratios.
+reads depth; Speculum's frame is RenderSystem.process + read_ldr, with ctx.finish()). Each Speculum
+way is timed with its shadow atlas redrawn (ShadowPass.cache off: what every frame costs while the
+camera or the scene moves); the default also with the atlas kept (a still scene). Rounds alternate
+the renderers and the ways; the figures are medians, the ratios medians of per-round ratios.
 
     PYOPENGL_PLATFORM=egl python tools/bench_pyrender.py [SCENE] [--size 1280x720] [--rounds 15]
         [--markdown] [--images DIR]
@@ -205,43 +205,67 @@ def main(argv: list[str] | None = None) -> int:
     color, _depth = offscreen.render(scene)  # warm-up: uploads
     offscreen.render(scene)
 
-    kept_ms: list[float] = []
-    redrawn_ms: list[float] = []
+    from engine.components.effects import SSAO, SSR, Shadows
+
+    camera = world.active_camera
+    assert camera is not None
+    ways: dict[str, tuple[dict[type, bool], bool]] = {
+        "Speculum, every default effect: shadows (atlas redrawn), SSAO, SSR, IBL, sky":
+            ({Shadows: True, SSAO: True, SSR: True}, False),
+        "Speculum, the same, shadow atlas kept (a still scene)": ({Shadows: True, SSAO: True, SSR: True}, True),
+        "Speculum, SSAO and SSR off: shadows (atlas redrawn), IBL, sky":
+            ({Shadows: True, SSAO: False, SSR: False}, False),
+        "Speculum, shadows, SSAO and SSR off: IBL, sky": ({Shadows: False, SSAO: False, SSR: False}, False),
+    }
+
+    def use(enabled: dict[type, bool], cached: bool) -> None:
+        for kind, on in enabled.items():
+            component = world.try_component(camera, kind)
+            if component is not None:
+                component.enabled = on
+        renderer.find(ShadowPass).cache = cached
+
+    times: dict[str, list[float]] = {name: [] for name in ways}
     pyrender_ms: list[float] = []
+    images: dict[str, np.ndarray] = {}
     for _ in range(args.rounds):
-        for cached, times in ((True, kept_ms), (False, redrawn_ms)):
+        for name, (enabled, cached) in ways.items():
             with ctx:
-                renderer.find(ShadowPass).cache = cached
+                use(enabled, cached)
+                system.process(world, 0.0)  # the switch's frame (its history, its atlas)
+                ctx.finish()
                 t0 = time.perf_counter()
                 system.process(world, 0.0)
-                image = renderer.read_ldr()
+                images[name] = renderer.read_ldr()
                 ctx.finish()
-                times.append((time.perf_counter() - t0) * 1e3)
+                times[name].append((time.perf_counter() - t0) * 1e3)
         t0 = time.perf_counter()
         color, _depth = offscreen.render(scene)
         pyrender_ms.append((time.perf_counter() - t0) * 1e3)
-    ratio_kept = statistics.median([s / p for s, p in zip(kept_ms, pyrender_ms, strict=True)])
-    ratio_redrawn = statistics.median([s / p for s, p in zip(redrawn_ms, pyrender_ms, strict=True)])
+    ratios = {name: statistics.median([s / p for s, p in zip(v, pyrender_ms, strict=True)])
+              for name, v in times.items()}
     if args.images is not None:
         args.images.mkdir(parents=True, exist_ok=True)
-        Image.fromarray(image).save(args.images / "speculum.png")
+        for i, name in enumerate(ways):
+            Image.fromarray(images[name]).save(args.images / f"speculum-{i}.png")
         Image.fromarray(color).save(args.images / "pyrender.png")
     offscreen.delete()
     with ctx:
         renderer.release()
-    kept, redrawn, p = (statistics.median(v) for v in (kept_ms, redrawn_ms, pyrender_ms))
+    p = statistics.median(pyrender_ms)
     triangles = sum(len(d.mesh.indices) * (1 if d.instances is None else len(d.instances)) for d in frame.draws)
     if args.markdown:
         print(f"Scene {scene_path.name}, {width}x{height}, {triangles:,} triangles, {args.rounds} interleaved rounds; "
               f"{platform.machine()}, {os.cpu_count()} cores, {ctx.info['GL_RENDERER']}.\n")
         print("| renderer | frame + readback (ms, median) | ratio to pyrender |")
         print("|---|---|---|")
-        print(f"| Speculum: shadows (atlas redrawn), IBL, sky; SSAO/SSR off | {redrawn:.1f} | {ratio_redrawn:.2f} |")
-        print(f"| Speculum: the same, shadow atlas kept (static scene) | {kept:.1f} | {ratio_kept:.2f} |")
+        for name, v in times.items():
+            print(f"| {name} | {statistics.median(v):.1f} | {ratios[name]:.2f} |")
         print(f"| pyrender {pyrender.__version__}: forward, 4x MSAA, no IBL, no shadows | {p:.1f} | 1.00 |")
     else:
-        print(f"{scene_path.name} at {width}x{height}: Speculum {redrawn:.1f} ms (shadows redrawn, ratio "
-              f"{ratio_redrawn:.2f}), {kept:.1f} ms (atlas kept, ratio {ratio_kept:.2f}); pyrender {p:.1f} ms")
+        for name, v in times.items():
+            print(f"{name}: {statistics.median(v):.1f} ms (ratio {ratios[name]:.2f})")
+        print(f"pyrender: {p:.1f} ms")
     return 0
 
 
