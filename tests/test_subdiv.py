@@ -583,3 +583,38 @@ def test_many_small_subdivision_surfaces_share_a_scene_budget(tmp_path, monkeypa
     assert loaded.subdivided["/B1"] == ("catmullClark", 2)  # the rule asks a cube for 4: the budget keeps 2
     assert loaded.subdivided["/B0"] == ("catmullClark", 3)  # an authored level is the user's
     world.close()
+
+
+def test_thousands_of_subdivision_surfaces_are_cages_read_like_polygons(tmp_path, monkeypatch) -> None:
+    from pxr import Gf, Sdf, Usd, UsdGeom
+
+    import engine.scene.subdiv as subdiv_module
+    from engine.scene.load import load_scene
+    from engine.scene.mesh import read_mesh
+    from engine.scene.problems import Problems
+    from engine.world import World
+
+    monkeypatch.setattr(subdiv_module, "MANY_SURFACES", 30)
+    stage = Usd.Stage.CreateNew(str(tmp_path / "many.usda"))
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    corners = [(x, y, z) for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)]
+    quads = [0, 1, 3, 2, 4, 6, 7, 5, 0, 4, 5, 1, 2, 3, 7, 6, 0, 2, 6, 4, 1, 5, 7, 3]
+    for i in range(40):  # no subdivisionScheme: catmullClark
+        box = UsdGeom.Mesh.Define(stage, f"/B{i}")
+        box.CreatePointsAttr([Gf.Vec3f(x + 2 * i, y * (1 + 0.1 * i), z) for x, y, z in corners])
+        box.CreateFaceVertexCountsAttr([4] * 6)
+        box.CreateFaceVertexIndicesAttr(quads)
+    stage.GetPrimAtPath("/B5").CreateAttribute("engine:subdivision:level", Sdf.ValueTypeNames.Int).Set(2)
+    stage.GetRootLayer().Save()
+    assert subdiv_module.scene_level_cap(stage, Usd.TimeCode.Default()) == 0
+    world = World("many")
+    loaded = load_scene(tmp_path / "many.usda", world)
+    assert loaded.subdivided["/B1"] == ("catmullClark", 0)
+    assert loaded.subdivided["/B5"] == ("catmullClark", 2)  # it asks for its level
+    cage = read_mesh(UsdGeom.Mesh(loaded.stage.GetPrimAtPath("/B1")), Usd.TimeCode.Default(), Problems(),
+                     subdivision_level=0)
+    assert cage is not None
+    mesh = world.meshes["/B1"]
+    for name in ("positions", "normals", "indices"):  # the batched read is read_mesh's, bit for bit
+        np.testing.assert_array_equal(getattr(mesh, name), getattr(cage.data, name))
+    world.close()

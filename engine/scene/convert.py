@@ -258,9 +258,11 @@ class Converter:
             if self.batch and not subsets and colors is None and not prim.HasAPI(UsdSkel.BindingAPI):
                 if names is None or source != prim:
                     names = source.GetAuthoredPropertyNames()
-                polygons = plain_polygons(UsdGeom.Mesh(source), self.time, self.problems, names, uv_set)
+                cage = self.subdivision_level == 0 or (self.subdivision_level is None and self.refiners.level_cap == 0)
+                polygons = plain_polygons(UsdGeom.Mesh(source), self.time, self.problems, names, uv_set, cage)
                 if polygons is not None:
-                    read = MeshRead(self._waiting, "none", False)
+                    scheme = str(UsdGeom.Mesh(source).GetSubdivisionSchemeAttr().Get(self.time)) if cage else "none"
+                    read = MeshRead(self._waiting, scheme, False)
                     self._pending.append((key, read, polygons))
                     self.meshes[key] = read
                     self.world.meshes[key] = read.data  # a place in the order; flush() fills it

@@ -71,7 +71,7 @@ from engine.scene.layers import LayerError, open_error, preflight
 from engine.scene.lights import dome_pole_rotation, is_dome
 from engine.scene.materialx import DocumentUse
 from engine.scene.problems import Problem, Problems
-from engine.scene.subdiv import SCENE_FACE_BUDGET, RefinerCache, scene_level_cap
+from engine.scene.subdiv import MANY_SURFACES, SCENE_FACE_BUDGET, RefinerCache, scene_level_cap
 from engine.scene.usd_text import safe_text
 from engine.scene.xform import compose, compose_many, decompose, decompose_many, stage_correction
 from engine.settings import Catalog, default_catalog
@@ -218,7 +218,10 @@ def load_scene(
     converter = Converter(stage, world, time_code, up_axis, meters_per_unit, problems, catalog, subdivision_level)
     if subdivision_level is None:
         converter.refiners.level_cap = scene_level_cap(stage, time_code)
-        if converter.refiners.level_cap is not None:
+        if converter.refiners.level_cap == 0:
+            log.info("%s: %d or more subdivision surfaces: drawn as their cages by default (--subdivision or "
+                     "engine:subdivision:level refines them)", file.name, MANY_SURFACES)
+        elif converter.refiners.level_cap is not None:
             log.info("%s: the subdivision surfaces' default levels are kept at most %d, so that together they "
                      "make at most about %s faces (--subdivision or engine:subdivision:level asks for more)",
                      file.name, converter.refiners.level_cap, f"{SCENE_FACE_BUDGET:,}")

@@ -284,19 +284,26 @@ _PLAIN_PRIMVARS = frozenset(("primvars:displayColor", "primvars:displayOpacity",
                              "primvars:displayOpacity:indices"))
 
 
-def plain_polygons(mesh: Any, time: Any, problems: Problems, names: Any, uv_set: str | None = None) -> Polygons | None:
+def plain_polygons(mesh: Any, time: Any, problems: Problems, names: Any, uv_set: str | None = None,
+                   cage: bool = False) -> Polygons | None:
     """The Polygons of UsdGeom.Mesh `mesh` when read_mesh (without subsets or colours) would make
     of it nothing but fan triangles and smooth normals: ``subdivisionScheme = "none"``, no holes, no
     authored normals, no UV primvar, valid data with no face under three corners. None otherwise
     (read_mesh then reads it, with its warnings); nothing is warned here except what read_mesh
     warns for such a mesh (a material's UV set it lacks). `names`: the prim's authored property
-    names (Usd.Prim.GetAuthoredPropertyNames), which decide most of this without reading values."""
-    if "subdivisionScheme" not in names or "holeIndices" in names or "normals" in names:
+    names (Usd.Prim.GetAuthoredPropertyNames), which decide most of this without reading values.
+    `cage`: a subdivision surface drawn as its cage (level 0, no level of its own authored) is plain
+    too: read_mesh would fan it and give it smooth normals the same way."""
+    if "holeIndices" in names or "normals" in names:
+        return None
+    if cage and any(name in names for name in LEVEL_ATTRIBUTES):
+        return None  # it asks for a level of its own
+    if "subdivisionScheme" not in names and not cage:
         return None
     for name in names:
         if name.startswith("primvars:") and name not in _PLAIN_PRIMVARS:
             return None
-    if mesh.GetSubdivisionSchemeAttr().Get(time) != UsdGeom.Tokens.none:
+    if not cage and mesh.GetSubdivisionSchemeAttr().Get(time) != UsdGeom.Tokens.none:
         return None
     left_handed = "orientation" in names and mesh.GetOrientationAttr().Get(time) == UsdGeom.Tokens.leftHanded
     try:

@@ -95,6 +95,10 @@ FACE_BUDGET = 1 << 20
 #: at most about this many faces (2^21: 4M triangles): ten thousand small cages (a box each, whose own
 #: rule asks for level 4) would otherwise be 15M faces. See scene_level_cap.
 SCENE_FACE_BUDGET = 1 << 21
+#: From this many subdivision surfaces in a scene on, their default is the cage (level 0): each one
+#: refined costs about a millisecond of load, and thousands of them are small on screen (usdview,
+#: at its default complexity, draws cages too). An authored level or --subdivision still refines.
+MANY_SURFACES = 2_000
 #: An asked-for level (engine:subdivision:level, the global setting) is lowered while the refined
 #: mesh would have more faces than this (2^24: 32M triangles, about 1.5 GB of vertex data).
 FACE_LIMIT = 1 << 24
@@ -857,11 +861,13 @@ class Refiner:
 def scene_level_cap(stage: Any, time: Any, budget: int = SCENE_FACE_BUDGET) -> int | None:
     """The highest default level at which every subdivision surface of `stage` at that level
     together has at most `budget` faces (their cage faces times 4^level), or None when no cap is
-    needed (at DEFAULT_MAX_LEVEL they fit). One cheap read of each Mesh's scheme and face count,
-    before the meshes are converted, so the cap does not depend on the order they come in."""
+    needed (at DEFAULT_MAX_LEVEL they fit); 0 (the cages) from MANY_SURFACES surfaces on. One cheap
+    read of each Mesh's scheme and face count before the meshes are converted, so the cap does not
+    depend on the order they come in."""
     from pxr import Usd, UsdGeom
 
     faces = 0
+    surfaces = 0
     predicate = Usd.TraverseInstanceProxies(Usd.PrimIsDefined & Usd.PrimIsActive & ~Usd.PrimIsAbstract)
     seen: set[str] = set()
     for prim in Usd.PrimRange.Stage(stage, predicate):
@@ -875,8 +881,11 @@ def scene_level_cap(stage: Any, time: Any, budget: int = SCENE_FACE_BUDGET) -> i
         if key in seen:  # an instance's mesh is refined once
             continue
         seen.add(key)
+        surfaces += 1
         counts = mesh.GetFaceVertexCountsAttr().Get(time)
         faces += 4 * len(counts) if counts is not None else 0  # the first level makes quads of n-gons
+    if surfaces >= MANY_SURFACES:
+        return 0
     if faces == 0 or faces * 4 ** (DEFAULT_MAX_LEVEL - 1) <= budget:
         return None
     level = DEFAULT_MAX_LEVEL
