@@ -63,8 +63,8 @@ def test_compile_time_fields_become_defines() -> None:
 
     assert defines(SSR(mode="stochastic", rays=8)) == {
         "MODE_MIP": 0, "MODE_STOCHASTIC": 1, "MODE": "MODE_STOCHASTIC",
-        "TRACER_DDA": 0, "TRACER_HIZ": 1, "TRACER": "TRACER_DDA",
-        "MAX_STEPS": 96, "REFINE_STEPS": 4, "RAYS": 8,
+        "TRACER_DDA": 0, "TRACER_HIZ": 1, "TRACER": "TRACER_HIZ", "HALF_RES": True,
+        "MAX_STEPS": 48, "REFINE_STEPS": 4, "RAYS": 8,
     }
     assert defines(Shadows(cascades=2, filter_size=5)) == {"SHADOW_CASCADES": 2, "FILTER_SIZE": 5}
 

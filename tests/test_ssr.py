@@ -218,17 +218,17 @@ def assert_mirror_image(renderer: Renderer, system: RenderSystem) -> None:
 
 
 def test_mirror_floor_reflects_the_boxes_at_stride_1(renderer: Renderer) -> None:
-    world = mirror_scene((0.3, 1.5, 5.0), SSR(stride=1, refine_steps=0, fade_edge=0.0, max_steps=256))
+    world = mirror_scene((0.3, 1.5, 5.0), SSR(half_res=False, stride=1, refine_steps=0, fade_edge=0.0, max_steps=256))
     assert_mirror_image(renderer, two_frames(renderer, world))
 
 
 def test_mirror_floor_reflects_the_boxes_at_stride_8_with_refinement(renderer: Renderer) -> None:
-    world = mirror_scene((0.3, 1.5, 5.0), SSR(stride=8, refine_steps=4, jitter=1.0, fade_edge=0.0))
+    world = mirror_scene((0.3, 1.5, 5.0), SSR(half_res=False, stride=8, refine_steps=4, jitter=1.0, fade_edge=0.0))
     assert_mirror_image(renderer, two_frames(renderer, world))
 
 
 def test_reflection_is_reprojected_when_the_camera_moves(renderer: Renderer) -> None:
-    world = mirror_scene((-0.6, 1.4, 5.0), SSR(stride=2, refine_steps=4, fade_edge=0.0))
+    world = mirror_scene((-0.6, 1.4, 5.0), SSR(half_res=False, stride=2, refine_steps=4, fade_edge=0.0))
     system = two_frames(renderer, world, move_to=(0.8, 1.7, 4.6))
     frame = system.last_frame
     assert frame is not None and frame.previous_view_projection is not None
@@ -239,7 +239,7 @@ def test_reflection_is_reprojected_when_the_camera_moves(renderer: Renderer) -> 
 def test_without_reprojection_the_moved_reflection_would_be_wrong(renderer: Renderer) -> None:
     """The check above can fail: reading the history with this frame's matrices (no reprojection)
     puts the colour boundary between the boxes pixels away from where the mirror image has it."""
-    world = mirror_scene((-0.6, 1.4, 5.0), SSR(stride=2, refine_steps=4, fade_edge=0.0))
+    world = mirror_scene((-0.6, 1.4, 5.0), SSR(half_res=False, stride=2, refine_steps=4, fade_edge=0.0))
     system = RenderSystem(renderer)
     system.process(world, 0.0)
     camera = world.entity("/camera")
@@ -258,7 +258,7 @@ def test_without_reprojection_the_moved_reflection_would_be_wrong(renderer: Rend
 
 
 def test_first_frame_and_camera_cut_fall_back_to_the_environment(renderer: Renderer) -> None:
-    world = mirror_scene((0.3, 1.5, 5.0), SSR(), ambient=0.5)
+    world = mirror_scene((0.3, 1.5, 5.0), SSR(half_res=False), ambient=0.5)
     system = RenderSystem(renderer)
     system.process(world, 0.0)
     assert system.last_frame is not None and system.last_frame.previous_view_projection is None
@@ -269,7 +269,7 @@ def test_first_frame_and_camera_cut_fall_back_to_the_environment(renderer: Rende
     world.remove_component(camera, SSR)
     system.process(world, 0.0)
     np.testing.assert_array_equal(first, renderer.read_hdr())  # exactly the frame without SSR
-    world.add_component(camera, SSR())
+    world.add_component(camera, SSR(half_res=False))
     system.process(world, 0.0)  # history off while SSR was off: the environment again
     assert (read_ssr(renderer) == 0).all()
     system.process(world, 0.0)
@@ -278,7 +278,7 @@ def test_first_frame_and_camera_cut_fall_back_to_the_environment(renderer: Rende
     other = world.spawn(
         "/other",
         Camera(vertical_fov=0.8),
-        SSR(),
+        SSR(half_res=False),
         translation=(0.2, 1.5, 5.0),
         rotation=look_at((0.2, 1.5, 5.0), (0, 0.4, 0)),
     )
@@ -295,7 +295,7 @@ def test_first_frame_and_camera_cut_fall_back_to_the_environment(renderer: Rende
 
 def test_reflection_fades_to_zero_at_the_screen_edge(renderer: Renderer) -> None:
     wide = [(np.array([-8.0, 0.0, -0.5]), np.array([0.0, 1.0, 0.5]), RED)]
-    world = mirror_scene((0.3, 1.5, 5.0), SSR(stride=1, fade_edge=0.1, max_steps=256), boxes=wide)
+    world = mirror_scene((0.3, 1.5, 5.0), SSR(half_res=False, stride=1, fade_edge=0.1, max_steps=256), boxes=wide)
     system = two_frames(renderer, world)
     frame = system.last_frame
     assert frame is not None
@@ -325,7 +325,7 @@ def test_reflection_fades_for_rays_toward_the_camera(renderer: Renderer) -> None
     eye = (0.2, 4.0, 2.6)
     weights = {}
     for fade in (0.0, 1.0, 0.5):
-        world = mirror_scene(eye, SSR(stride=1, fade_edge=0.0, fade_facing=fade, max_steps=256))
+        world = mirror_scene(eye, SSR(half_res=False, stride=1, fade_edge=0.0, fade_facing=fade, max_steps=256))
         system = two_frames(renderer, world)
         weights[fade] = read_ssr(renderer)[..., 3]
     frame = system.last_frame
@@ -341,7 +341,7 @@ def test_reflection_fades_for_rays_toward_the_camera(renderer: Renderer) -> None
 
 
 def test_no_nan_or_inf_and_a_nan_in_the_history_does_not_spread(renderer: Renderer) -> None:
-    world = mirror_scene((0.3, 1.5, 5.0), SSR(), ambient=0.3)
+    world = mirror_scene((0.3, 1.5, 5.0), SSR(half_res=False), ambient=0.3)
     system = RenderSystem(renderer)
     system.process(world, 0.0)
     poisoned = np.zeros((SIZE, SIZE, 4), dtype=np.float16)
@@ -363,7 +363,8 @@ def test_no_nan_or_inf_and_a_nan_in_the_history_does_not_spread(renderer: Render
 def test_stride_8_with_refinement_finds_the_stride_1_hits(renderer: Renderer) -> None:
     buffers = {}
     for stride, refine in ((1, 0), (8, 4)):
-        world = mirror_scene((0.3, 1.5, 5.0), SSR(stride=stride, refine_steps=refine, jitter=1.0, fade_edge=0.0))
+        settings = SSR(half_res=False, stride=stride, refine_steps=refine, jitter=1.0, fade_edge=0.0)
+        world = mirror_scene((0.3, 1.5, 5.0), settings)
         two_frames(renderer, world)
         buffers[stride] = read_ssr(renderer)
     a = buffers[1][..., 3] > 0.5
@@ -374,7 +375,7 @@ def test_stride_8_with_refinement_finds_the_stride_1_hits(renderer: Renderer) ->
 
 
 def test_debug_views_show_the_buffer_and_keep_the_lit_history(renderer: Renderer) -> None:
-    world = mirror_scene((0.3, 1.5, 5.0), SSR(stride=2, fade_edge=0.0))
+    world = mirror_scene((0.3, 1.5, 5.0), SSR(half_res=False, stride=2, fade_edge=0.0))
     camera = world.entity("/camera")
     assert camera is not None
     world.component(camera, Lighting).view = "ssr_confidence"
@@ -389,7 +390,7 @@ def test_debug_views_show_the_buffer_and_keep_the_lit_history(renderer: Renderer
 
 
 def test_stochastic_mode_on_a_mirror_matches_the_mirror_ray(renderer: Renderer) -> None:
-    world = mirror_scene((0.3, 1.5, 5.0), SSR(mode="stochastic", rays=4, stride=2, fade_edge=0.0))
+    world = mirror_scene((0.3, 1.5, 5.0), SSR(half_res=False, mode="stochastic", rays=4, stride=2, fade_edge=0.0))
     system = two_frames(renderer, world)
     frame = system.last_frame
     assert frame is not None
@@ -406,7 +407,7 @@ def test_glossy_reflection_reads_a_coarser_mip_farther_from_the_contact(renderer
     is sharp everywhere."""
     widths = {}
     for roughness in (0.0, 0.3):
-        world = mirror_scene((0.3, 1.5, 5.0), SSR(stride=1, fade_edge=0.0, max_steps=256))
+        world = mirror_scene((0.3, 1.5, 5.0), SSR(half_res=False, stride=1, fade_edge=0.0, max_steps=256))
         world.materials["mirror"].roughness = roughness
         system = two_frames(renderer, world)
         frame = system.last_frame
@@ -513,7 +514,8 @@ def frames(renderer: Renderer, world: World, n: int, system: RenderSystem | None
 
 
 def test_temporal_accumulation_converges_toward_the_512_ray_reference(small_renderer: Renderer) -> None:
-    trace = {"stride": 2.0, "max_steps": 48, "fade_edge": 0.0, "mode": "stochastic"}
+    # At full resolution: the temporal path against the brute-force trace, pixel for pixel.
+    trace = {"stride": 2.0, "max_steps": 48, "fade_edge": 0.0, "mode": "stochastic", "half_res": False}
     frames(small_renderer, glossy_scene(SSR(rays=512, temporal=False, **trace)), 2)
     reference = premultiplied(small_renderer)
     mask = reference.max(axis=-1) > 0.05
@@ -566,7 +568,9 @@ def test_temporal_settings_are_checked_and_only_apply_to_the_stochastic_mode() -
 def test_hiz_tracer_reflects_the_boxes_like_the_stride_1_dda(renderer: Renderer) -> None:
     buffers = {}
     for tracer in ("dda", "hiz"):
-        settings = SSR(tracer=tracer, stride=1, refine_steps=0, jitter=0.0, fade_edge=0.0, max_steps=256)
+        settings = SSR(
+            half_res=False, tracer=tracer, stride=1, refine_steps=0, jitter=0.0, fade_edge=0.0, max_steps=256
+        )
         system = two_frames(renderer, mirror_scene((0.3, 1.5, 5.0), settings))
         assert_mirror_image(renderer, system)
         buffers[tracer] = read_ssr(renderer)
@@ -578,7 +582,10 @@ def test_hiz_tracer_reflects_the_boxes_like_the_stride_1_dda(renderer: Renderer)
     # steps stop short of the far half of the reflection.
     found = {}
     for tracer in ("dda", "hiz"):
-        settings = SSR(tracer=tracer, stride=1, refine_steps=0, jitter=0.0, fade_edge=0.0, fade_steps=0.0, max_steps=32)
+        settings = SSR(
+            half_res=False, tracer=tracer, stride=1, refine_steps=0, jitter=0.0, fade_edge=0.0, fade_steps=0.0,
+            max_steps=32,
+        )
         two_frames(renderer, mirror_scene((0.3, 1.5, 5.0), settings))
         found[tracer] = read_ssr(renderer)[..., 3] > 0.5
     assert (found["hiz"] == dda).all()
@@ -586,7 +593,7 @@ def test_hiz_tracer_reflects_the_boxes_like_the_stride_1_dda(renderer: Renderer)
 
 
 def test_temporal_accumulation_restarts_after_a_resize(small_renderer: Renderer) -> None:
-    world = glossy_scene(SSR(mode="stochastic", rays=2, stride=2, max_steps=48, fade_edge=0.0))
+    world = glossy_scene(SSR(half_res=False, mode="stochastic", rays=2, stride=2, max_steps=48, fade_edge=0.0))
     system = frames(small_renderer, world, 4)
     assert read_ssr(small_renderer)[..., 3].max() > 0.5
     small_renderer.resize(48, 48)
@@ -597,3 +604,52 @@ def test_temporal_accumulation_restarts_after_a_resize(small_renderer: Renderer)
     raw = small_renderer._read(ssr.RAW, 4, np.float16).astype(np.float32)
     assert np.isfinite(buffer).all() and buffer[..., 3].max() > 0.5
     np.testing.assert_allclose(buffer[..., 3], raw[..., 3], atol=2e-3)
+
+
+def test_hiz_at_the_default_stride_finds_the_dda_hits(renderer: Renderer) -> None:
+    # The Hi-Z march is the strided DDA that skips the steps the min-depth pyramid proves empty:
+    # at the default stride, jitter and refinement its hits are the DDA's (the same MAX_STEPS of
+    # reach here: the DDA's reach covers the reflection in this scene).
+    buffers = {}
+    for tracer in ("dda", "hiz"):
+        settings = SSR(half_res=False, tracer=tracer, fade_edge=0.0, max_steps=128)
+        two_frames(renderer, mirror_scene((0.3, 1.5, 5.0), settings))
+        buffers[tracer] = read_ssr(renderer)
+    dda, hiz = (buffers[k][..., 3] > 0 for k in ("dda", "hiz"))
+    assert dda.sum() > 300
+    assert (dda != hiz).sum() <= 2, np.argwhere(dda != hiz).tolist()
+    assert np.abs(buffers["dda"][dda & hiz] - buffers["hiz"][dda & hiz]).max() < 0.02
+
+
+def test_half_resolution_trace_resolves_the_mirror_image(renderer: Renderer) -> None:
+    # One ray per 2 x 2 block, resolved per pixel from the four nearest rays: the reflection's
+    # outline within 2 px of the exact one, its colours those of the boxes, and nothing leaks onto
+    # the boxes themselves (rough, not traced) or onto floor that reflects nothing.
+    settings = SSR(half_res=True, fade_edge=0.0, max_steps=128)
+    system = two_frames(renderer, mirror_scene((0.3, 1.5, 5.0), settings))
+    frame = system.last_frame
+    assert frame is not None
+    which, _, _ = expected_reflection(frame.view_projection, frame.camera_position)
+    buffer = read_ssr(renderer)
+    assert np.isfinite(buffer).all()
+    got = buffer[..., 3] > 0.5
+    expected = which >= 0
+    boxes = renderer.read_gbuffer()["rt1"][..., 3] < 0.5
+    allowed = grow(expected, 2, diagonal=True) | (grow(expected, 3, diagonal=True) & grow(boxes, 2, diagonal=True))
+    assert not (got & ~allowed).any(), np.argwhere(got & ~allowed)[:5].tolist()
+    missed = ~got & shrink(expected, 2)
+    assert not missed.any(), np.argwhere(missed)[:5].tolist()
+    assert (buffer[boxes, 3] == 0).all(), "the boxes are too rough to trace"
+    hdr = renderer.read_hdr()
+    for i, (_lo, _hi, radiance) in enumerate(BOXES):
+        inner = shrink(which == i, 3)
+        assert inner.sum() > 40
+        np.testing.assert_allclose(hdr[inner], np.broadcast_to(radiance, hdr[inner].shape), rtol=0.05)
+    floor_only = ~allowed & ~boxes
+    assert floor_only.sum() > 1000
+    np.testing.assert_allclose(hdr[floor_only], 0.0, atol=1e-3)
+    # Against the full-resolution trace: the same reflection, but for its outline.
+    two_frames(renderer, mirror_scene((0.3, 1.5, 5.0), SSR(half_res=False, fade_edge=0.0, max_steps=128)))
+    full = read_ssr(renderer)[..., 3] > 0.5
+    assert ((full != got) & shrink(expected, 2)).sum() == 0
+    assert (full != got).sum() < 0.1 * expected.sum()

@@ -506,8 +506,9 @@ class SSR(Effect):
     roughness. Where it hit, that radiance replaces the prefiltered environment as the split sum's
     specular radiance, blended by the confidence (the product of the fades). The first frame, a
     resize or a camera change have no history: the environment alone. The stochastic mode's result
-    is accumulated over frames (``temporal``), and ``tracer`` can swap the DDA for a
-    hierarchical-Z march over a min-depth pyramid.
+    is accumulated over frames (``temporal``). By default the DDA skips what a min-depth pyramid
+    proves empty (``tracer = "hiz"``) and one ray is traced per 2 x 2 pixels, resolved per pixel
+    from its four nearest rays (``half_res``).
     """
 
     key: ClassVar[str] = "ssr"
@@ -522,18 +523,30 @@ class SSR(Effect):
         define="MODE",
     )
     tracer: str = setting(
-        "dda",
+        "hiz",
         "``dda``: the strided perspective-correct DDA (McGuire & Mara 2014; stride, jitter). "
-        "``hiz``: hierarchical-Z, skipping empty space with a min-depth pyramid of the depth buffer "
-        "(after Uludag 2014) and testing single pixels near a surface: the stride-1 DDA's hits "
-        "without its cost over open space (stride and jitter unused).",
+        "``hiz``: the same DDA, which also skips runs of steps that a min-depth pyramid of the depth "
+        "buffer proves empty (after Uludag 2014): the DDA's hits in fewer iterations over open "
+        "space (sky, background), and max_steps counts iterations, so it reaches farther.",
         choices=("dda", "hiz"),
         define="TRACER",
     )
-    stride: float = setting(4.0, "Pixels between two depth tests along the ray's major screen axis.",
+    half_res: bool = setting(
+        True,
+        "Trace one ray per 2 x 2 block of pixels (a quarter of the rays), then resolve every pixel "
+        "from its four nearest rays with depth- and normal-aware weights (after Stachowiak 2015).",
+        define="HALF_RES",
+    )
+    stride: float = setting(8.0, "Pixels between two depth tests along the ray's major screen axis.",
                             unit="px", ge=1, le=64)
     max_steps: int = setting(
-        96, "Most depth tests per ray (before refinement).", unit="count", ge=1, le=1024, define="MAX_STEPS"
+        48,
+        "Most iterations per ray (before refinement): the dda tracer's reach is max_steps * stride "
+        "pixels; the hiz tracer's skips go farther with the same count.",
+        unit="count",
+        ge=1,
+        le=1024,
+        define="MAX_STEPS",
     )
     max_distance: float = setting(
         50.0, "Longest ray, in view space (cut at the near plane).", unit="m", gt=0, le=1e6

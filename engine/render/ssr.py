@@ -15,10 +15,19 @@ ray moved) or passes within one step's depth of the surface is marched again pix
 stride does not step over an edge: this keeps the outline of a reflection within a pixel at stride
 8, at the price of extra samples where a hit is near (docs/benchmarks.md, "SSR").
 
-With ``tracer = "hiz"`` a min-depth pyramid of the depth buffer (shaders/ssr/hiz.comp, after Uludag
-2014) is built first and the march skips 2^level pixels at once where the ray is in front of every
-surface under them, testing single pixels only near one: the stride-1 DDA's hits in fewer
-iterations (tests/test_ssr.py).
+With ``tracer = "hiz"`` (the default) a min-depth pyramid of the depth buffer (shaders/ssr/hiz.comp,
+after Uludag 2014) is built first, and the DDA also tries to skip 2^k of its steps at once: where
+the ray over them is in front of the nearest depth the pyramid holds under them, none of them could
+find a crossing, so the hits are the DDA's in fewer iterations across open space
+(tests/test_ssr.py). The tracer it replaces climbed the pyramid from single pixels, and on a ray
+leaving a surface at a grazing angle the pyramid's cells always held the surface below the ray:
+it fell back to one pixel every other iteration and lost to the strided DDA (issue 19).
+
+With ``half_res`` (the default) the trace casts one ray per 2 x 2 block of pixels, from its
+bottom-left pixel, into a texture of this pass with the traced pixels' view normal and depth
+beside it; shaders/ssr/upsample.comp then resolves every pixel from its four nearest rays, weighted
+by how well their surfaces agree with its own (Stachowiak 2015's resolve, with joint bilateral
+weights).
 
 Without history (first frame, resize, camera cut: ``FrameData.previous_view_projection`` None, or
 the history pass kept nothing last frame) the buffer is 0 and the environment alone lights the
@@ -58,6 +67,17 @@ SHADER = "ssr/ssr.comp"
 TEMPORAL_SHADER = "ssr/temporal.comp"
 VIEW_SHADER = "ssr/view.comp"
 HIZ_SHADER = "ssr/hiz.comp"
+UPSAMPLE_SHADER = "ssr/upsample.comp"
+#: Plane distance (fraction of the view depth) at which a traced neighbour weighs e^-1 in the
+#: half-resolution resolve: SSAO's blur_depth default, which keeps AO from leaking across edges.
+UPSAMPLE_DEPTH_TOLERANCE = 0.05
+
+
+def trace_size(settings: SSR, size: tuple[int, int]) -> tuple[int, int]:
+    """(width, height) of the trace for an output of `size`: a ray per pixel, or per 2 x 2 block."""
+    if not settings.half_res:
+        return size
+    return max(1, (size[0] + 1) // 2), max(1, (size[1] + 1) // 2)
 
 
 def temporal(settings: SSR) -> bool:
@@ -92,7 +112,7 @@ class SSRPass(Pass):
         Input(HISTORY, optional=True, previous=True),
     )
     writes = (Target(REFLECTION, 4, "f2"), Target(RAW, 4, "f2"), *(Target(name, 4, "f2") for name in ACCUMULATED))
-    own_bytes_per_pixel = 4 * 4 / 3  # the hiz tracer's R32F pyramid
+    own_bytes_per_pixel = 4 * 4 / 3 + 2 * 8 / 4  # the hiz tracer's R32F pyramid; the half-res trace
     views = (
         View("ssr", sky=True, history=True, doc="reflected radiance times confidence, shaded (black without SSR)"),
         View("ssr-confidence", raw=True, sky=True, history=True, aliases=("ssr_confidence",),
@@ -110,6 +130,8 @@ class SSRPass(Pass):
         self._generation = -1
         #: The min-depth pyramid of the hiz tracer (R32F with mips), made at first use and resize.
         self._hiz: moderngl.Texture | None = None
+        #: The half-resolution trace and its pixels' geometry (RGBA16F), made at first use and resize.
+        self._half: tuple[moderngl.Texture, ...] = ()
 
     def skip(self, frame: FrameData) -> None:
         self.accumulated_frames = 0
@@ -158,12 +180,50 @@ class SSRPass(Pass):
             "u_history_lods": float((history.levels if has_history else history_levels(t.size)) - 1),
         })
         output = t[RAW if accumulate else REFLECTION]
-        self.gpu.dispatch(shader, t.size, textures=textures, images=[(output, False, True, 0)], uniforms=uniforms)
+        grid = trace_size(settings, t.size)
+        scale = 2 if settings.half_res else 1
+        uniforms.update({"u_scale": scale, "u_offset": (0, 0)})
+        images = [(output, False, True, 0)]
+        if settings.half_res:
+            traced, geometry = self._half_textures(grid)
+            images = [(traced, False, True, 0), (geometry, False, True, 0)]
+        self.gpu.dispatch(shader, grid, textures=textures, images=images, uniforms=uniforms)
+        if settings.half_res:
+            self.gpu.dispatch(
+                self.shaders.compute(UPSAMPLE_SHADER), t.size,
+                textures=[
+                    ("u_source", traced),
+                    ("u_geometry", geometry),
+                    ("u_depth", t[gbuffer.DEPTH]),
+                    ("u_normal_metallic", t[gbuffer.NORMAL_METALLIC]),
+                    ("u_albedo_roughness", t[gbuffer.ALBEDO_ROUGHNESS]),
+                ],
+                images=[(output, False, True, 0)],
+                uniforms={
+                    "u_inverse_projection": uniforms["u_inverse_projection"],
+                    "u_view_rotation": uniforms["u_view_rotation"],
+                    "u_depth_params": uniforms["u_depth_params"],
+                    "u_scale": scale,
+                    "u_offset": (0, 0),
+                    "u_depth_tolerance": UPSAMPLE_DEPTH_TOLERANCE,
+                    "u_max_roughness": float(settings.max_roughness),
+                },
+            )
         self.frame_index += 1
         if accumulate:
             self._accumulate(frame, settings, has_history)
         else:
             self.accumulated_frames = 0
+
+    def _half_textures(self, size: tuple[int, int]) -> tuple[moderngl.Texture, moderngl.Texture]:
+        """The half-resolution trace and its pixels' geometry (both RGBA16F), (re)made at `size`."""
+        if not self._half or self._half[0].size != size:
+            for texture in self._half:
+                texture.release()
+            self._half = tuple(self.ctx.texture(size, 4, dtype="f2") for _ in range(2))
+            for texture in self._half:
+                texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        return self._half[0], self._half[1]
 
     def _build_hiz(self) -> moderngl.Texture:
         """The min-depth pyramid of this frame's depth buffer (hiz.comp), every level."""
@@ -220,6 +280,8 @@ class SSRPass(Pass):
                           images=[(out, False, True, 0)])
 
     def release(self) -> None:
-        if self._hiz is not None:
-            self._hiz.release()
+        for texture in (self._hiz, *self._half):
+            if texture is not None:
+                texture.release()
         self._hiz = None
+        self._half = ()

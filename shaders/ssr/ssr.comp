@@ -17,7 +17,9 @@
 // mip level that covers the GGX lobe's footprint at the hit in the mip mode.
 //
 // Output: rgb = reflected radiance (linear), a = confidence in [0, 1], the product of the fades
-// (steps, screen edge, rays toward the camera, roughness). 0 where nothing was found.
+// (steps, screen edge, rays toward the camera, roughness). 0 where nothing was found. The output
+// image may be smaller than the frame (SSR.half_res): its pixel q traces the frame's pixel
+// q * u_scale + u_offset, and ssr/upsample.comp resolves the frame's pixels from it.
 //
 // Defines (from engine/render/ssr.py, built from the SSR settings):
 //   LOCAL_SIZE     work-group edge in pixels
@@ -26,6 +28,7 @@
 //   MAX_STEPS      most depth tests per ray
 //   REFINE_STEPS   bisection steps after a crossing
 //   RAYS           rays per pixel (MODE_STOCHASTIC)
+//   HALF_RES       1: one ray per 2 x 2 block, and the traced pixels' geometry written for the resolve
 
 #include "common/math.glsl"
 #include "common/camera.glsl"
@@ -38,6 +41,12 @@ uniform sampler2D u_normal_metallic;     // RT1: world normal, metallic
 uniform sampler2D u_albedo_roughness;    // RT0: albedo, perceptual roughness
 uniform sampler2D u_history;             // last frame's lit HDR, with mips
 layout(rgba16f, binding = 0) writeonly uniform image2D u_reflection;
+#if HALF_RES
+// The traced pixels' geometry for ssr/upsample.comp: view normal, view depth (0: nothing drawn).
+layout(rgba16f, binding = 1) writeonly uniform image2D u_geometry;
+#endif
+uniform int u_scale;                     // frame pixels per output pixel along each axis (1 or 2)
+uniform ivec2 u_offset;                  // which frame pixel of its u_scale^2 block an output pixel traces
 
 uniform bool u_has_history;              // false: first frame, resize or camera cut -> all 0
 uniform mat4 u_inverse_projection;       // clip -> view
@@ -163,68 +172,67 @@ bool trace(vec3 origin, vec3 dir, float jitter, ivec2 size, out ivec2 hit, out f
     float dk = (k1 - k0) / major;
     vec2 bounds = vec2(size);
 
-#if TRACER == TRACER_HIZ
-    // Hierarchical-Z (after Uludag 2014, GPU Pro 5, on McGuire & Mara's parameterisation): the
-    // pixels s_prev + 1 .. s_prev + 2^level along the major axis are skipped at once when the
-    // ray's depth over them (monotonic: the larger of its ends) is in front of the nearest depth of
-    // the min-depth pyramid's texels that cover them (at most 2x2 at that level): then no pixel
-    // among them can pass the DDA's crossing test, and the level goes up; otherwise it goes down. At
-    // level 0 one pixel is tested as the stride-1 DDA does, so the hits are the stride-1 DDA's (no
-    // jitter, no stride). MAX_STEPS counts the iterations, level changes included.
-    float s_prev = 0.0;
-    float d_prev = -origin.z;
-    int level = 0;
-    for (int i = 0; i < MAX_STEPS; ++i) {
-        float s = s_prev + exp2(float(level));
-        if (level > 0) {
-            float s_end = min(s, major);
-            vec2 b = p0 + dp * s_end;
-            if (s_end <= s_prev + 1.0 || any(lessThan(b, vec2(0.0))) || any(greaterThanEqual(b, bounds))) {
-                level -= 1;
-                continue;
-            }
-            vec2 a = p0 + dp * (s_prev + 1.0);
-            ivec2 cells = textureSize(u_hiz, level) - 1;
-            ivec2 lo = min(ivec2(min(a, b)) >> level, cells);
-            ivec2 hi = min(min(ivec2(max(a, b)) >> level, cells), lo + 1);
-            float z = min(min(texelFetch(u_hiz, lo, level).r, texelFetch(u_hiz, ivec2(hi.x, lo.y), level).r),
-                          min(texelFetch(u_hiz, ivec2(lo.x, hi.y), level).r, texelFetch(u_hiz, hi, level).r));
-            float nearest = z >= 1.0 ? 1e30 : u_depth_params.y / (z * 2.0 - 1.0 + u_depth_params.x);
-            float d_end = -(q0 + dq * s_end) / (k0 + dk * s_end);
-            if (max(d_prev, d_end) < nearest) {
-                s_prev = s_end;
-                d_prev = d_end;
-                if (s_end >= major) {
-                    break;
-                }
-                level = min(level + 1, u_hiz_levels - 1);
-            } else {
-                level -= 1;
-            }
-            continue;
-        }
-        if (s > major) {
-            break;
-        }
-        vec2 p = p0 + dp * s;
-        if (any(lessThan(p, vec2(0.0))) || any(greaterThanEqual(p, bounds))) {
-            break;
-        }
-        float d_ray = -(q0 + dq * s) / (k0 + dk * s);
-        float d_scene = scene_depth(ivec2(p));
-        if (max(d_prev, d_ray) > d_scene && min(d_prev, d_ray) < d_scene + u_thickness) {
-            return finish(s_prev, s, i, p0, dp, q0, dq, k0, dk, origin, dir, size, hit, progress);
-        }
-        s_prev = s;
-        d_prev = d_ray;
-        level = min(1, u_hiz_levels - 1);
-    }
-    return false;
-#else
+    // The strided DDA: step i tests the pixel at s = stride * (i + jitter) along the major axis.
+    // With TRACER_HIZ (after Uludag 2014, GPU Pro 5, on this parameterisation) the march also tries
+    // to skip 2^k steps at once: when the ray's depth over them (monotonic in s: the larger of its
+    // ends) is in front of the nearest depth that the min-depth pyramid holds for the pixels under
+    // them (the 2 x 2 texels of the level whose cells are at least as wide as the interval), none of
+    // those steps -- nor the pixel-by-pixel march below -- could find a crossing, so the march
+    // resumes after them with the same state. The hits are therefore the DDA's, in fewer
+    // iterations where the ray crosses open space (sky, far background); k grows after each skip
+    // and falls back after a refusal. MAX_STEPS counts iterations: the DDA's reach is MAX_STEPS
+    // steps, the Hi-Z march's the whole ray (to the screen's edge, max_distance or the near plane)
+    // when its skips leave iterations for it.
     float s_prev = 0.0;
     float d_prev = -origin.z;
     float scene_prev = scene_depth(ivec2(p0));
-    for (int i = 0; i < MAX_STEPS; ++i) {
+    int i = 0;
+#if TRACER == TRACER_HIZ
+    int k = 1;          // the next skip tries 2^k steps
+    int wait = 0;       // plain steps before the next try
+#endif
+    for (int iteration = 0; iteration < MAX_STEPS; ++iteration) {
+#if TRACER == TRACER_HIZ
+        if (wait == 0) {
+            int n = 1 << k;
+            float s_end = max(u_stride * (float(i + n - 1) + jitter), 1.0);
+            vec2 a = p0 + dp * (s_prev + 1.0);   // the first pixel a step or the pixel march can test
+            vec2 b = p0 + dp * s_end;
+            bool skipped = false;
+            if (n > 1 && s_end <= major && all(greaterThanEqual(b, vec2(0.0))) && all(lessThan(b, bounds))) {
+                ivec2 lo = ivec2(max(min(a, b), vec2(0.0)));
+                ivec2 hi = ivec2(min(max(a, b), bounds - 1.0));
+                int extent = max(hi.x - lo.x, hi.y - lo.y);
+                int level = extent < 1 ? 0 : findMSB(extent) + 1;   // cells wider than the extent
+                if (level < u_hiz_levels) {
+                    // The level's last texel (GL halves each level, rounding down). Not
+                    // textureSize(u_hiz, level): with a level that differs between invocations,
+                    // llvmpipe (Mesa 22, LLVM 15) answers with another invocation's size.
+                    ivec2 cells = max(size >> level, ivec2(1)) - 1;
+                    ivec2 c0 = min(lo >> level, cells);
+                    ivec2 c1 = min(hi >> level, cells);
+                    float z = min(min(texelFetch(u_hiz, c0, level).r, texelFetch(u_hiz, ivec2(c1.x, c0.y), level).r),
+                                  min(texelFetch(u_hiz, ivec2(c0.x, c1.y), level).r, texelFetch(u_hiz, c1, level).r));
+                    float nearest = z >= 1.0 ? 1e30 : u_depth_params.y / (z * 2.0 - 1.0 + u_depth_params.x);
+                    float d_end = -(q0 + dq * s_end) / (k0 + dk * s_end);
+                    if (max(d_prev, d_end) < nearest) {
+                        s_prev = s_end;
+                        d_prev = d_end;
+                        scene_prev = scene_depth(ivec2(b));
+                        i += n;
+                        k = min(k + 1, 8);
+                        skipped = true;
+                    }
+                }
+            }
+            if (skipped) {
+                continue;
+            }
+            k = 1;
+            wait = 2;
+        }
+        wait = max(wait - 1, 0);
+#endif
         float s = max(u_stride * (float(i) + jitter), 1.0);
         if (s > major) {
             break;
@@ -268,14 +276,14 @@ bool trace(vec3 origin, vec3 dir, float jitter, ivec2 size, out ivec2 hit, out f
             }
         }
         if (found) {
-            return finish(s_prev, s, i, p0, dp, q0, dq, k0, dk, origin, dir, size, hit, progress);
+            return finish(s_prev, s, iteration, p0, dp, q0, dq, k0, dk, origin, dir, size, hit, progress);
         }
         s_prev = s;
         d_prev = d_ray;
         scene_prev = d_scene;
+        i += 1;
     }
     return false;
-#endif
 }
 
 // Radiance and weight of a ray from view position `origin` along unit view `dir`, reading the
@@ -325,17 +333,22 @@ float facing_fade(vec3 dir, vec3 toward_camera) {
 }
 
 void main() {
-    ivec2 pixel = ivec2(gl_GlobalInvocationID.xy);
-    ivec2 size = imageSize(u_reflection);
-    if (pixel.x >= size.x || pixel.y >= size.y) {
+    ivec2 out_pixel = ivec2(gl_GlobalInvocationID.xy);
+    ivec2 grid = imageSize(u_reflection);
+    if (out_pixel.x >= grid.x || out_pixel.y >= grid.y) {
         return;
     }
+    ivec2 size = textureSize(u_depth, 0);
+    ivec2 pixel = min(out_pixel * u_scale + u_offset, size - 1);
     vec4 result = vec4(0.0);
     float depth = texelFetch(u_depth, pixel, 0).r;
     float roughness = texelFetch(u_albedo_roughness, pixel, 0).a;
+    vec3 P = view_position(pixel, size);
+    vec3 N = normalize(u_view_rotation * texelFetch(u_normal_metallic, pixel, 0).xyz);
+#if HALF_RES
+    imageStore(u_geometry, out_pixel, depth < 1.0 ? vec4(N, -P.z) : vec4(0.0));
+#endif
     if (u_has_history && depth < 1.0 && roughness <= u_max_roughness) {
-        vec3 P = view_position(pixel, size);
-        vec3 N = normalize(u_view_rotation * texelFetch(u_normal_metallic, pixel, 0).xyz);
         vec3 V = normalize(-P);
         // Start a hair above the surface so that the depth buffer's rounding does not hit itself.
         vec3 origin = P + N * (1e-3 * -P.z);
@@ -387,5 +400,5 @@ void main() {
 #error "unknown MODE"
 #endif
     }
-    imageStore(u_reflection, pixel, result);
+    imageStore(u_reflection, out_pixel, result);
 }
