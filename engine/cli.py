@@ -15,7 +15,9 @@ included, so a scene looks the same in the player and here. `--trust` lets the s
 scene's own `scripts/` folder run for this command (docs/scripts.md; trust is not a sandbox).
 Animated scenes: `render --time CODE` renders at that USD time code (default: the stage's
 startTimeCode), `--frames N` runs N frames from there, the play head advancing timeCodesPerSecond /
-FPS codes a frame; `play` plays the stage's range and loops.
+FPS codes a frame; `play` plays the stage's range and loops. The frames of a still accumulate
+temporal anti-aliasing (`taa`): `render --frames 16` writes the resolve of a whole jitter cycle,
+and .exr/.npy hold that resolved radiance; one frame is unjittered, as without TAA.
 
 Exit status: 0 done (warnings allowed); 1 the scene loaded with errors (`check`), or the render or
 the write failed; 2 bad arguments, or a scene that cannot be opened. Bad input never ends in a
@@ -209,7 +211,8 @@ def _parser() -> argparse.ArgumentParser:
     render.add_argument("--camera", metavar="PRIM", help="camera prim path (default: the scene's first camera)")
     render.add_argument("--frames", type=int, default=1,
                         help="frames to run from --time, each --fps apart; the last is written (default 1); in "
-                             "a sequence, frames run at each time code before it is written")
+                             "a sequence, frames run at each time code before it is written; a still's frames "
+                             "accumulate TAA (16: a whole jitter cycle)")
     render.add_argument("--time", type=_time_spec, metavar="CODE|START:END[:STEP]",
                         help=_TIME_HELP + "; START:END[:STEP] renders a sequence, one file per time code "
                              "(-o with #### for the frame number, e.g. out.####.png)")
@@ -263,6 +266,10 @@ def _parser() -> argparse.ArgumentParser:
                       help="draw every frame (default: only when something changed: input, an edited file, "
                            "a script that animates)")
     play.add_argument("--shaders", type=Path, metavar="DIR", help=_SHADERS_HELP + "; edits to it reload live")
+    play.add_argument("--inspector", action="store_true",
+                      help="show the inspector's overlay from the start (Tab shows and hides it; docs/inspector.md)")
+    play.add_argument("--overlay-in-screenshot", action="store_true",
+                      help="screenshots show the inspector's overlay when it is shown (default: the frame alone)")
 
     scripts = sub.add_parser("scripts", help="list the scripts available and, for a scene, which prims use them")
     scripts.add_argument("scene", nargs="?", type=Path, help="USD file (default: none, list the available scripts)")
@@ -388,7 +395,8 @@ def _play(args: argparse.Namespace) -> int:
         scene=args.scene, size=args.size, fullscreen=args.fullscreen, vsync=args.vsync, frames=args.frames,
         screenshot=args.screenshot, camera=args.camera, overrides=args.overrides, view=args.view,
         trust=args.trust, watch=args.watch, shaders=_shaders(args.shaders), continuous=args.continuous,
-        time=args.time, subdivision=args.subdivision,
+        time=args.time, subdivision=args.subdivision, inspector=args.inspector,
+        overlay_in_screenshot=args.overlay_in_screenshot,
     )
     try:
         return play(options)

@@ -13,10 +13,12 @@ of after the frame in flight. ``--continuous`` (or ``--frames N``, for automatio
 
 Keys (besides the camera's): F1 SSAO, F2 SSR, F3 shadows (each toggles its settings component on
 the camera, where the renderer has that pass), V / shift+V cycle the debug views, F12 screenshot
-(a PNG next to the scene), Esc quits. An animated scene plays its time-code range and loops: space
-pauses and resumes, left and right step a time code back and forth (and pause); while it plays the
-frames are drawn continuously. The window title shows the time code (when the scene animates), the
-frame time and each system's share; on exit a summary of frame times is logged.
+(a PNG next to the scene), Tab shows and hides the inspector (engine/inspector/, docs/inspector.md:
+panels drawn after tone mapping, click to select, edits kept as USD overrides), Esc quits. An
+animated scene plays its time-code range and loops: space pauses and resumes, left and right step a
+time code back and forth (and pause); while it plays the frames are drawn continuously. The window
+title shows the time code (when the scene animates), the frame time and each system's share; on
+exit a summary of frame times is logged.
 """
 
 from __future__ import annotations
@@ -92,6 +94,10 @@ class PlayOptions:
     """The time code to start at (default: the stage's startTimeCode)."""
     subdivision: int | None = None
     """Every subdivision surface's level (default: per mesh)."""
+    inspector: bool = False
+    """Show the inspector's overlay from the start (Tab shows and hides it)."""
+    overlay_in_screenshot: bool = False
+    """Screenshots show the overlay when it is shown (default: the rendered frame alone)."""
 
 
 class Window:
@@ -118,35 +124,56 @@ class Window:
             raise NoDisplayError(NO_DISPLAY.format(reason="; ".join(errors) or "no window"))
         self.handle = handle
         self.input = input_state
+        #: Gets the events first (the inspector, engine/inspector/inspector.py): what it keeps
+        #: does not reach `input`. Cursor positions are given to it in framebuffer pixels.
+        self.listener: Any = None
         glfw.make_context_current(handle)
         glfw.swap_interval(1 if vsync else 0)
         x, y = glfw.get_cursor_pos(handle)
         input_state.mouse_position.x, input_state.mouse_position.y = x, y
         glfw.set_key_callback(handle, self._on_key)
         glfw.set_mouse_button_callback(handle, self._on_button)
-        glfw.set_cursor_pos_callback(handle, lambda _w, px, py: self.input.move_mouse(px, py))
-        glfw.set_scroll_callback(handle, lambda _w, dx, dy: self.input.scroll_by(dx, dy))
+        glfw.set_cursor_pos_callback(handle, self._on_cursor)
+        glfw.set_scroll_callback(handle, self._on_scroll)
+        glfw.set_char_callback(handle, self._on_char)
         #: The window system asked for its content again (uncovered, say): draw, even on demand.
         self.damaged = False
         glfw.set_window_refresh_callback(handle, lambda _w: setattr(self, "damaged", True))
 
-    def _on_key(self, _window: Any, key: int, _scancode: int, action: int, _mods: int) -> None:
+    def _on_key(self, _window: Any, key: int, _scancode: int, action: int, mods: int) -> None:
+        kept = self.listener is not None and self.listener.on_key(key, action, mods)
         name = KEY_NAMES.get(key)
         if name is None:
             return
-        if action == glfw.PRESS:
+        if action == glfw.PRESS and not kept:
             self.input.press(name)
         elif action == glfw.RELEASE:
             self.input.release(name)
 
     def _on_button(self, _window: Any, button: int, action: int, _mods: int) -> None:
+        kept = self.listener is not None and self.listener.on_button(button, action)
         name = BUTTON_NAMES.get(button)
         if name is None:
             return
-        if action == glfw.PRESS:
+        if action == glfw.PRESS and not kept:
             self.input.press_button(name)
         elif action == glfw.RELEASE:
             self.input.release_button(name)
+
+    def _on_cursor(self, _window: Any, x: float, y: float) -> None:
+        self.input.move_mouse(x, y)
+        if self.listener is not None:
+            wx, wy = glfw.get_window_size(self.handle)
+            fx, fy = self.framebuffer_size
+            self.listener.on_cursor(x * fx / max(wx, 1), y * fy / max(wy, 1))
+
+    def _on_scroll(self, _window: Any, dx: float, dy: float) -> None:
+        if self.listener is None or not self.listener.on_scroll(dx, dy):
+            self.input.scroll_by(dx, dy)
+
+    def _on_char(self, _window: Any, codepoint: int) -> None:
+        if self.listener is not None:
+            self.listener.on_char(codepoint)
 
     @property
     def framebuffer_size(self) -> tuple[int, int]:
@@ -202,6 +229,8 @@ class HeadlessWindow:
         self.input = input_state
         self.damaged = False
         self.framebuffer_size = size
+        #: As Window.listener (no events come; tests call the inspector directly).
+        self.listener: Any = None
         #: What the player last set as the window title.
         self.title = ""
         self._ctx = create_context()
@@ -284,8 +313,14 @@ class Player:
         self._titled_at: float | None = None
         #: How many times the loop waited instead of drawing (on demand).
         self.waits = 0
+        #: The scene's hot reload (None until watched, or until the inspector needs it).
+        self.scene_reloader: Any = None
+        #: The inspector (engine/inspector/), made when the overlay first shows.
+        self.inspector: Any = None
         if options.watch:
             self._watch()
+        if options.inspector:
+            self.toggle_inspector()
 
     # -- setup --------------------------------------------------------------------------------
 
@@ -319,6 +354,22 @@ class Player:
         self.reload.watcher.on_event = self.window.wake  # ends an idle wait (from the observer's thread)
         self.reload.start()
 
+    def toggle_inspector(self) -> bool:
+        """Show or hide the inspector's overlay (made the first time); returns whether it shows."""
+        if self.inspector is None:
+            from engine.inspector.inspector import Inspector
+            from engine.scene.reconcile import SceneReloader
+            from engine.scripts import attach_scene_scripts
+
+            if self.scene_reloader is None:
+                self.scene_reloader = SceneReloader(
+                    self.app.world, self.loaded,
+                    on_scripts=lambda world, entities: attach_scene_scripts(
+                        world, self.scene_path, trust=self.options.trust, entities=entities))
+            self.inspector = Inspector(self.app, self.renderer, self.loaded, self.scene_reloader)
+            self.window.listener = self.inspector
+        return bool(self.inspector.toggle())
+
     # -- the loop -----------------------------------------------------------------------------
 
     def run(self) -> int:
@@ -351,7 +402,9 @@ class Player:
                 self.window.wait(timeout)
             due = self.reload.watcher.due() if self.options.watch else None
             resized = self.window.framebuffer_size != self.renderer.size
-            if not (self.app.input.active() or resized or self.window.damaged or (due is not None and due <= 0)):
+            overlay = self.inspector is not None and self.inspector.wants_frame()
+            if not (self.app.input.active() or resized or self.window.damaged or overlay
+                    or (due is not None and due <= 0)):
                 return False
             self._previous = None  # nothing moved while waiting: the next frame starts time afresh
         self._waiting = False
@@ -386,6 +439,9 @@ class Player:
         previous, self._previous = self._previous, now
         dt = 1.0 / 60.0 if previous is None else min(now - previous, 0.25)  # a stall (a breakpoint) is no jump
         active = self.app.input.active()  # (App.step forgets this frame's input)
+        if self.inspector is not None:
+            active = self.inspector.wants_frame() or active
+            self.inspector.before_step()  # a click picks in the frame it was made on
         self.app.step(dt)
         changed = active or resized or bool(self.app.reloaded)
         self._settle = self._settle_frames() if changed else self._settle - 1
@@ -393,7 +449,7 @@ class Player:
             self.stage_times.setdefault(name, []).append(seconds)
         for name, ms in self.renderer.timings.items():
             self.pass_times.setdefault(name, []).append(ms / 1e3)
-        self._present()
+        self._present(dt)
         self.window.swap()
         self.frame_times.append(time.perf_counter() - now)
         timeline = self.app.world.timeline
@@ -401,9 +457,13 @@ class Player:
             self.window.set_title(self._title())
             self._titled_at = timeline.time
 
-    def _present(self) -> None:
-        """Blit the renderer's sRGB output into the window (same size: _follow_window_size ran)."""
-        self.ctx.copy_framebuffer(self.window.screen(self.ctx), self._present_fbo)
+    def _present(self, dt: float = 0.0) -> None:
+        """Blit the renderer's sRGB output into the window (same size: _follow_window_size ran),
+        with the inspector's outline and panels drawn over a copy of it while the overlay shows."""
+        source = self._present_fbo
+        if self.inspector is not None and self.inspector.visible:
+            source = self.inspector.compose(self._present_fbo, dt)
+        self.ctx.copy_framebuffer(self.window.screen(self.ctx), source)
 
     def _follow_window_size(self) -> bool:
         """Resize the renderer to the window's framebuffer; returns whether it changed."""
@@ -421,6 +481,8 @@ class Player:
         keys = self.app.input
         if keys.key_down("escape"):
             self.window.close()
+        if keys.key_down("tab"):
+            self.toggle_inspector()
         if keys.key_down("f12"):
             try:
                 self.screenshot(None)
@@ -484,7 +546,9 @@ class Player:
             path = folder / f"{self.scene_path.stem}-{stamp}.png"
             if not _writable(folder):
                 path = Path.cwd() / path.name
-        imageio.write_png(path, self.renderer.read_ldr())  # atomic; OutputError when it cannot
+        overlay = self.options.overlay_in_screenshot and self.inspector is not None and self.inspector.visible
+        pixels = self.inspector.read_composite() if overlay else self.renderer.read_ldr()
+        imageio.write_png(path, pixels)  # atomic; OutputError when it cannot
         log.info("screenshot: %s", path)
         return path
 
@@ -519,6 +583,9 @@ class Player:
 
     def close(self) -> None:
         self.reload.stop()
+        if self.inspector is not None:
+            self.inspector.close()
+            self.inspector = None
         self.app.close()
         self._present_fbo.release()
         self.renderer.release()

@@ -5,7 +5,7 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-debs=(libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri xvfb xauth)  # xvfb: the player under a virtual screen
+debs=(libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri xvfb xauth libxtst6)  # xvfb: the player under a virtual screen; libxtst6: the inspector test's real X input
 missing=()
 for pkg in "${debs[@]}"; do
     dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q "install ok installed" || missing+=("$pkg")

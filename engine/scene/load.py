@@ -187,6 +187,7 @@ def load_scene(
         raise SceneError(str(error), path=error.path, line=error.line) from None
     with usd_log.capture() as opening:
         stage = _open_stage(file)
+        _sublayer_overrides(stage, file, problems)
     del graph  # the stage holds the layers it uses now
     composition = {usd_log.clean(str(error)) for error in stage.GetCompositionErrors()}
     composition = {text for text in composition if not _mtlx_format_error(text)}
@@ -281,6 +282,30 @@ def _open_stage(file: Path) -> Any:
     if stage is None:
         raise SceneError(f"{file}: USD could not open this file", path=file)
     return stage
+
+
+def _sublayer_overrides(stage: Any, file: Path, problems: Problems) -> None:
+    """Sublayer the inspector's saved overrides (``<scene>.overrides.usda`` next to the root layer,
+    engine/inspector/overrides.py) into the stage's session layer, so they are the strongest
+    opinions and the scene's own files stay as they are. One that does not read is a warning."""
+    from engine.inspector.overrides import overrides_path
+
+    path = overrides_path(file)
+    if not path.is_file():
+        return
+    try:
+        layer = Sdf.Layer.Find(str(path))
+        if layer is not None:
+            layer.Reload()  # Stage.Reload leaves the session layer's sublayers as they were
+        else:
+            layer = Sdf.Layer.FindOrOpen(str(path))
+    except Tf.ErrorException as exc:
+        message, _where, _line = open_error(path, safe_text(exc))
+        problems.warn(f"{message}; the scene opens without its saved overrides")
+        return
+    if layer is not None:
+        stage.GetSessionLayer().subLayerPaths.append(layer.identifier)
+        log.info("%s: saved overrides %s applied", file.name, path.name)
 
 
 def _open_error(file: Path, text: str) -> SceneError:

@@ -166,6 +166,34 @@ class SceneReloader:
         )
         return result
 
+    def apply_edit(self, edit: Any, resync: tuple[str, ...] = ()) -> ReloadResult:
+        """Run `edit()`, which authors opinions in a layer of the open stage (the inspector's
+        session layer, engine/inspector/overrides.py), and reconcile the world with what USD says
+        changed, as a reload does. `resync`: prim paths whose subtrees are walked again whatever USD
+        says (a visibility edit reaches the children)."""
+        start = time.perf_counter()
+        result = ReloadResult()
+        notices: list[Any] = []
+
+        def listen(notice: Any, _sender: Any) -> None:
+            changed_info = [p for p in notice.GetChangedInfoOnlyPaths() if notice.GetChangedFields(p)]
+            notices.append((list(notice.GetResyncedPaths()), changed_info))
+
+        listener = Tf.Notice.Register(Usd.Notice.ObjectsChanged, listen, self.loaded.stage)
+        try:
+            edit()
+        finally:
+            listener.Revoke()
+        resynced = {p for r, _ in notices for p in r}
+        # An attribute spec that appears or goes is a "resync" of its property path to USD; to the
+        # conversion it is a change of its prim's values (a shader input reaches its material).
+        info = {p for _, i in notices for p in i} | {p for p in resynced if p.IsPropertyPath()}
+        resynced = {p for p in resynced if not p.IsPropertyPath()} | {Sdf.Path(p) for p in resync}
+        self._apply(resynced, info, result)
+        self.world.scene_revision += 1
+        result.seconds = time.perf_counter() - start
+        return result
+
     # -- reconcile ----------------------------------------------------------------------------
 
     def _apply(self, resynced: set[Any], info: set[Any], result: ReloadResult) -> None:
