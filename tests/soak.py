@@ -17,8 +17,8 @@ again, the player settles, and the report says:
   same files in a fresh process.
 
 tools/soak.py runs it (10,000 frames under Xvfb); tests/test_soak.py runs a short one in CI.
-SSAO and SSR are off in the scene: their per-frame noise would make the last frame differ from a
-fresh render's without anything being wrong.
+SSAO, SSR and TAA are off in the scene: their per-frame noise (TAA's, the jittered frames it has
+averaged so far) would make the last frame differ from a fresh render's without anything being wrong.
 """
 
 from __future__ import annotations
@@ -48,6 +48,7 @@ def Camera "Camera"
     float focalLength = 35
     custom bool engine:ssao:enabled = false
     custom bool engine:ssr:enabled = false
+    custom bool engine:taa:enabled = false
     double3 xformOp:translate = (0, 1.5, 5)
     float3 xformOp:rotateXYZ = (-12, 0, 0)
     uniform token[] xformOpOrder = ["xformOp:translate", "xformOp:rotateXYZ"]

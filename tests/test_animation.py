@@ -341,7 +341,10 @@ def test_render_at_a_time_code_and_frames_at_a_frame_rate(animated: Path, tmp_pa
     import logging
 
     outs = {}
-    still = ["--set", "ssr.enabled=false", "--set", "ssao.enabled=false"]  # no history carried between frames
+    # no history carried between frames (TAA would average the 7 frames' jittered images, auto exposure
+    # would still be adapting)
+    still = ["--set", "ssr.enabled=false", "--set", "ssao.enabled=false", "--set", "taa.enabled=false",
+             "--set", "tonemap.exposure_mode=camera"]
     for name, args in (("t0", ["--time", "0"]), ("t24", ["--time", "24", *still]),
                        ("frames", ["--time", "0", "--frames", "7", "--fps", "6", *still])):
         outs[name] = tmp_path / f"{name}.png"

@@ -79,8 +79,9 @@ def test_npy_and_exr_hold_the_same_linear_frame_row_0_at_top(tmp_path: Path) -> 
 def test_exposure_changes_png_but_not_linear_output(tmp_path: Path) -> None:
     scene = write_scene(tmp_path / "cube.usda")
     for ev, name in ((0, "a"), (2, "b")):
+        # Bloom off: its firefly weights follow the exposure (tests/test_render_cli.py).
         assert main(["render", str(scene), "-o", str(tmp_path / f"{name}.npy"), "--size", "32x24",
-                     "--set", f"tonemap.exposure={ev}"]) == 0
+                     "--set", f"tonemap.exposure={ev}", "--set", "bloom.enabled=false"]) == 0
         assert main(["render", str(scene), "-o", str(tmp_path / f"{name}.png"), "--size", "32x24",
                      "--set", f"tonemap.exposure={ev}"]) == 0
     np.testing.assert_array_equal(np.load(tmp_path / "a.npy"), np.load(tmp_path / "b.npy"))
@@ -147,7 +148,9 @@ def test_shaders_option_compiles_another_folder(tmp_path: Path, capsys: pytest.C
     scene = write_scene(tmp_path / "cube.usda")
     shaders = edited_shaders(tmp_path / "my-shaders")
     out = tmp_path / "out.npy"
-    assert main(["render", str(scene), "-o", str(out), "--size", "48x32", "--shaders", str(shaders)]) == 0
+    # Bloom off: the lighting pass's output as it wrote it.
+    assert main(["render", str(scene), "-o", str(out), "--size", "48x32", "--shaders", str(shaders),
+                 "--set", "bloom.enabled=false"]) == 0
     hdr = np.load(out)
     lit = hdr[8, 24]  # the cube: the lighting pass's pixels (the sky pass draws over the rest)
     assert np.allclose(lit, 7.0), lit

@@ -61,7 +61,8 @@ def test_golden_scene_looks_like_a_lit_ball_on_a_floor(gl_ctx: moderngl.Context)
     assert sky[2] > sky[0], "the default sky is blue-tinted"
     assert floor.mean() > sky.mean(), "the sunlit floor is brighter than the sky"
     ball = image[h // 2 - 12 : h // 2 + 12, w // 2 - 12 : w // 2 + 12]
-    assert (ball[..., 0] > ball[..., 2] + 60).mean() > 0.9, "the ball is orange"
+    # Its hue, whatever exposure the meter picks (auto exposure by default).
+    assert (ball[..., 0] > 2 * ball[..., 2]).mean() > 0.9, "the ball is orange"
     left, right = image[h // 2 - 6, w // 2 - 16], image[h // 2 - 6, w // 2 + 16]  # same row, either side
     assert left.mean() > right.mean() + 40, "the ball is brighter on the sun's side (left)"
     # The sun is behind-left of the ball: its shadow falls on the floor at its right, toward the camera.

@@ -309,7 +309,8 @@ def test_uniform_sky_lights_a_white_plane_with_the_split_sum(renderer: Renderer)
 
 
 def test_sky_pixels_get_the_ambient_sky(renderer: Renderer) -> None:
-    w = camera_world((0, 0, 0), (0, 0, -1), Lighting(ambient=0.4, ambient_color=(0.5, 0.25, 1.0)), Sky())
+    w = camera_world((0, 0, 0), (0, 0, -1), Lighting(ambient=0.4, ambient_color=(0.5, 0.25, 1.0)), Sky(),
+                     Tonemap(exposure_mode="camera"))  # USD's default camera: radiance scaled by 1
     render_world(renderer, w)
     hdr = renderer.read_hdr()
     np.testing.assert_allclose(hdr, np.broadcast_to([0.2, 0.1, 0.4], hdr.shape), rtol=1e-3)
@@ -345,7 +346,7 @@ def test_more_lights_than_the_maximum_warns_once(renderer: Renderer, caplog: pyt
 @pytest.mark.parametrize("curve,exposure", [("aces", 0.0), ("aces", 1.5), ("linear", -0.5)])
 def test_tonemap_is_exposure_curve_then_srgb(renderer: Renderer, curve: str, exposure: float) -> None:
     w = lit_sphere((1.0, 1.0, 1.0), ambient=0.3)
-    w.add_component(w.entity("/camera"), Tonemap(exposure=exposure, curve=curve))
+    w.add_component(w.entity("/camera"), Tonemap(exposure=exposure, curve=curve, exposure_mode="camera"))
     render_world(renderer, w)
     x = renderer.read_hdr().astype(np.float64) * 2.0**exposure
     x = aces(x) if curve == "aces" else np.clip(x, 0, 1)

@@ -40,9 +40,17 @@ def test_material_override_and_shadow_settings_from_the_command_line(tmp_path: P
 
 def test_exposure_settings_leave_linear_output_alone(tmp_path: Path) -> None:
     scene = write_scene(tmp_path / "cube.usda")
-    plain = render(scene, tmp_path / "a.npy")
-    manual = render(scene, tmp_path / "b.npy", "--set", "tonemap.exposure_mode=manual", "--set", "tonemap.ev100=3")
+    sharp = ("--set", "bloom.enabled=false")
+    plain = render(scene, tmp_path / "a.npy", *sharp)
+    manual_exposure = ("--set", "tonemap.exposure_mode=manual", "--set", "tonemap.ev100=3")
+    manual = render(scene, tmp_path / "b.npy", *manual_exposure, *sharp)
     np.testing.assert_array_equal(plain, manual)
+    # Bloom is part of the linear image; only its firefly weights (Karis's average of the exposed
+    # luminance, engine/render/bloom.py) follow the exposure.
+    bloomed = render(scene, tmp_path / "c.npy")
+    bloomed_manual = render(scene, tmp_path / "d.npy", *manual_exposure)
+    assert not np.array_equal(bloomed, plain)
+    np.testing.assert_allclose(bloomed_manual, bloomed, rtol=0.02, atol=1e-3)
     bright = render(scene, tmp_path / "a.png")
     dark = render(scene, tmp_path / "b.png", "--set", "tonemap.exposure_mode=manual", "--set", "tonemap.ev100=3")
     assert bright.mean() > dark.mean() + 20

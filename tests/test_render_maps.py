@@ -369,7 +369,8 @@ def agx_reference(x: np.ndarray) -> np.ndarray:
 
 
 def test_agx_curve(renderer: Renderer) -> None:
-    w = camera_world((0, 0, 4), (0, 0, 0), Lighting(ambient=0.3), IBL(), Sky(), Tonemap(curve="agx"))
+    w = camera_world((0, 0, 4), (0, 0, 0), Lighting(ambient=0.3), IBL(), Sky(),
+                     Tonemap(curve="agx", exposure_mode="camera"))
     w.meshes["ball"] = geometry.uv_sphere()
     w.materials["m"] = Material(diffuse_color=(0.9, 0.4, 0.1), roughness=0.3)
     w.spawn("/ball", MeshRenderer("ball", "m"))

@@ -185,7 +185,7 @@ def test_check_counts_a_bad_setting_and_render_uses_the_default(tmp_path: Path, 
         ("ssao.samples=many", "SSAO.samples: expected an int"),
         ("ssao.radius=0.01", r"SSAO.bias must be in \[0, radius\)"),
         ("lighting.view=fancy", "Lighting.view must be one of all, lit, none"),
-        ("ssr.nothing=1", "unknown setting ssr.nothing; valid ones: ibl.cache"),
+        ("ssr.nothing=1", "unknown setting ssr.nothing; valid ones: auto_exposure.high_percent"),
     ],
 )
 def test_set_rejects_values_out_of_their_rule_before_rendering(

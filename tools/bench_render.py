@@ -27,7 +27,7 @@ import numpy as np
 from engine import resources
 
 REPO = Path(__file__).resolve().parents[1]
-PASSES = ("gbuffer", "shadows", "ibl", "lighting", "sky", "tonemap")
+PASSES = ("gbuffer", "shadows", "ibl", "lighting", "sky", "taa", "exposure", "bloom", "tonemap")
 
 
 def default_scene() -> Path:

@@ -340,27 +340,32 @@ class Sky(Effect):
 class Tonemap(Settings):
     """Exposure, filmic curve and sRGB encoding of the lit HDR frame into the 8-bit output.
 
-    The HDR frame is scaled by ``2^exposure`` times the camera's exposure (``exposure_mode``), then
-    the curve maps it to [0, 1] and the sRGB transfer function encodes it. Linear outputs (.exr,
-    .npy) are the HDR frame before all of this.
+    The HDR frame is scaled by ``2^exposure`` times the exposure ``exposure_mode`` picks (metered
+    from the frame by default, engine/render/exposure.py), then the curve maps it to [0, 1] and the
+    sRGB transfer function encodes it. Linear outputs (.exr, .npy) are the HDR frame before all of
+    this (bloom included, engine/render/bloom.py).
     """
 
     key: ClassVar[str] = "tonemap"
 
     exposure: float = setting(
         0.0,
-        "Exposure compensation on top of the camera's: the HDR frame is scaled by 2^exposure.",
+        "Exposure compensation on top of the exposure of ``exposure_mode`` (in every mode): the HDR "
+        "frame is scaled by 2^exposure.",
         unit="EV",
         ge=-16,
         le=16,
     )
     exposure_mode: str = setting(
-        "camera",
-        "``camera``: physical exposure from the Camera's USD exposure attributes, the linear scale "
+        "auto",
+        "``auto``: metered from the frame, adapting over time (``auto_exposure.*``). ``camera``: "
+        "physical exposure from the Camera's USD exposure attributes, the linear scale "
         "``responsivity * 2^camera.exposure * time * (iso / 100) / fStop²`` = "
         "``2^(camera.exposure - EV100)`` (UsdGeomCamera::ComputeLinearExposureScale; 1 for USD's "
-        "defaults). ``manual``: ``2^-ev100``, ignoring the camera.",
-        choices=("camera", "manual"),
+        "defaults). ``manual``: ``2^-ev100``, ignoring the camera. A USD camera that authors any "
+        "exposure attribute is loaded with ``camera`` (unless it authors "
+        "``engine:tonemap:exposure_mode``); every other camera meters.",
+        choices=("auto", "camera", "manual"),
     )
     ev100: float = setting(
         0.0,
@@ -379,6 +384,121 @@ class Tonemap(Settings):
         define="CURVE",
     )
 
+
+@dataclass(slots=True)
+class AutoExposure(Settings):
+    """Automatic exposure (engine/render/exposure.py), used when ``tonemap.exposure_mode`` is
+    ``auto``: a histogram of the frame's log2 luminance, the mean of its central part (the darkest
+    ``low_percent`` and the brightest ``1 - high_percent`` of the pixels left out), turned into the
+    EV100 a reflected-light meter would pick (``log2(L * 100 / 12.5)``, Lagarde & de Rousiers 2014)
+    and clamped to [``min_ev``, ``max_ev``]; the exposure moves toward it at ``speed_up`` or
+    ``speed_down`` EV per second, easing in over the last ``transition`` EV (Bevy's adaptation).
+    The first frame, and the first after a camera cut or a resize, take the target at once.
+    ``tonemap.exposure`` is the compensation on top of it."""
+
+    key: ClassVar[str] = "auto_exposure"
+
+    min_ev: float = setting(
+        -6.0,
+        "Lowest exposure value (EV100) the meter picks, and the bottom of the histogram: a darker "
+        "frame is not brightened further (-6: a scene lit by the full moon).",
+        unit="EV",
+        ge=-20,
+        lt="max_ev",
+    )
+    max_ev: float = setting(
+        18.0,
+        "Highest exposure value (EV100) the meter picks, and the top of the histogram (about 16 for a "
+        "scene in direct sun of 100,000 lux).",
+        unit="EV",
+        le=32,
+    )
+    low_percent: float = setting(
+        0.3,
+        "Fraction of the pixels, darkest first, left out of the mean, so that deep shadows and a "
+        "black background do not brighten the frame (Bevy leaves out 10 %, Unreal 80 %; 0.3 put "
+        "the mean output of the test scenes, McUsd and the demo between 0.36 and 0.44).",
+        unit="fraction",
+        ge=0,
+        lt="high_percent",
+    )
+    high_percent: float = setting(
+        0.95,
+        "Fraction of the pixels, darkest first, below which the mean is taken: the brightest "
+        "``1 - high_percent`` (the sun, highlights) are left out.",
+        unit="fraction",
+        le=1,
+    )
+    speed_up: float = setting(
+        3.0,
+        "How fast the exposure follows a frame that got brighter (Unreal's and Bevy's 3).",
+        unit="EV/s",
+        gt=0,
+        le=100,
+    )
+    speed_down: float = setting(
+        1.0,
+        "How fast the exposure follows a frame that got darker (the eye adapts to the dark slowly; "
+        "Unreal's and Bevy's 1).",
+        unit="EV/s",
+        gt=0,
+        le=100,
+    )
+    transition: float = setting(
+        1.5,
+        "Distance to the target below which the adaptation slows down exponentially rather than "
+        "moving at full speed (Bevy's ``exponential_transition_distance``); 0: linear to the end.",
+        unit="EV",
+        ge=0,
+        le=16,
+    )
+
+
+@dataclass(slots=True)
+class Bloom(Effect):
+    """Bloom: the glow of bright light scattered in the lens and the eye (engine/render/bloom.py).
+
+    Jimenez 2014's chain ("Next Generation Post Processing in Call of Duty: Advanced Warfare"): the
+    lit HDR frame is downsampled ``levels`` times with a 13-tap filter (the first level averaged with
+    Karis's weights so that one bright pixel does not flicker), then upsampled back with a 3x3 tent,
+    each level blended with the coarser one by ``radius``; the result is mixed into the frame as
+    ``lerp(hdr, bloom, intensity)`` in linear HDR, so that light is moved, not added (the frame's
+    energy is kept). Physically based by default: every pixel blooms, no threshold.
+    """
+
+    key: ClassVar[str] = "bloom"
+
+    intensity: float = setting(
+        0.04,
+        "Weight of the blurred frame in the mix: the fraction of every pixel's light spread around.",
+        unit="fraction",
+        ge=0,
+        le=1,
+    )
+    levels: int = setting(
+        6,
+        "Downsampled levels of the chain (each half the size of the one before, the first at half "
+        "the frame's): the widest glow reaches about 2^levels pixels. Fewer where the frame is "
+        "small: the coarsest level keeps at least 8 pixels on its smaller edge.",
+        unit="count",
+        ge=1,
+        le=12,
+    )
+    radius: float = setting(
+        0.7,
+        "Weight of the coarser level in each upsampling step: larger spreads the glow wider "
+        "(0: only the first level's narrow glow).",
+        unit="fraction",
+        ge=0,
+        le=1,
+    )
+    threshold: float = setting(
+        0.0,
+        "Only light above this exposed brightness blooms (a soft knee of half the threshold), as "
+        "non-physical bloom does; 0: all light does (the default, physically based).",
+        ge=0,
+        le=100,
+    )
 
 @dataclass(slots=True)
 class SSAO(Effect):
@@ -624,4 +744,46 @@ class SSR(Effect):
         unit="standard deviations",
         gt=0,
         le=100,
+    )
+
+
+@dataclass(slots=True)
+class TAA(Effect):
+    """Temporal anti-aliasing (engine/render/taa.py, shaders/taa/): each frame samples its pixels at
+    another sub-pixel offset (``jitter``: the first 16 points of the Halton (2, 3) sequence, the
+    first frame after a cut at the pixels' centres), and the resolve blends it into the previous
+    frames' result reprojected by the G-buffer's motion vectors, clipped to the colours this
+    frame's 3x3 neighbourhood holds (Salvi 2016's variance box in YCoCg, Karis 2014's clip toward
+    its centre). A still converges to the average of the jittered samples: the first frames are
+    a running mean, then the blend is exponential with weight ``1 - feedback`` for the new frame.
+    Resolved in linear HDR before exposure and tonemapping; .exr/.npy outputs are the resolved
+    frame.
+    """
+
+    key: ClassVar[str] = "taa"
+
+    feedback: float = setting(
+        0.9375,
+        "Weight of the history once the running mean has reached 1 / (1 - feedback) frames (the "
+        "new frame's weight is max(1 - feedback, 1 / frames)). The default, 1 - 1/16, keeps the "
+        "running mean over one whole jitter cycle of 16 frames, so a still is the exact average of "
+        "its 16 samples; lower follows change faster and averages fewer samples.",
+        unit="fraction",
+        ge=0,
+        lt=1,
+    )
+    variance_gamma: float = setting(
+        1.0,
+        "Half-width of the clipping box around the 3x3 neighbourhood's mean, in standard deviations "
+        "(Salvi 2016's gamma: 1 rejects stale history hard, larger ghosts more). Where the pixel "
+        "does not move the box also reaches the neighbourhood's min and max (so an aliased still "
+        "edge converges instead of being clipped).",
+        unit="standard deviations",
+        gt=0,
+        le=10,
+    )
+    jitter: bool = setting(
+        True,
+        "Move each frame's samples by the sub-pixel jitter sequence (off: no anti-aliasing of "
+        "edges, the resolve only smooths over time).",
     )

@@ -207,10 +207,17 @@ class Camera:
     """USD ``exposure:fStop``: the f-number used for exposure. Default 1."""
     exposure_responsivity: float = 1.0
     """USD ``exposure:responsivity``: sensor response scale. Default 1."""
+    exposure_authored: bool = False
+    """Whether the USD camera authors any of the exposure attributes above (the loader then exposes
+    it in ``tonemap.exposure_mode = "camera"``; engine/scene/camera.py). Default False."""
     f_stop: float = 0.0
     """USD ``fStop``: lens aperture for depth of field, 0 = pinhole (no defocus). Default 0."""
     focus_distance: float = 0.0
     """USD ``focusDistance`` in metres. Default 0."""
+    cut: bool = False
+    """A camera cut this frame (a teleport, a switch of shot): set it, and the next frame drawn
+    reprojects nothing of the one before (TAA, SSR and SSAO start again); RenderSystem clears it
+    once that frame is drawn. Default False."""
 
 
 @dataclass(slots=True)

@@ -82,6 +82,9 @@ class Draw:
     instance_version: bumped when they change (InstanceBatch.version).
     skin: the entity's Skin (UsdSkel; never with instances): the mesh is skinned on the GPU, `world`
     then places its skeleton space (the entity's world matrix times ``Skin.skel_to_mesh``).
+    previous_world: (4, 4) `world` as the previous frame drew it, for the motion vectors; None: the
+    same as `world` (not moved, or not known). Previous instance matrices and skinned poses are
+    kept on the GPU side (engine/render/meshes.py).
     """
 
     mesh_key: str
@@ -94,6 +97,7 @@ class Draw:
     instance_key: str = ""
     instance_version: int = 0
     skin: Skin | None = None
+    previous_world: np.ndarray | None = None
 
 
 @dataclass(slots=True)
@@ -129,6 +133,16 @@ class FrameData:
     environment). textures: World.textures (images materials and the environment name by key).
     mesh_keys: every key of World.meshes; the mesh cache releases GPU meshes whose key is not in it
     (None keeps them all). The texture cache does the same with the keys of `textures`.
+    cut: there is no previous frame to reproject (the first frame, a camera cut or teleport, another
+    camera, a resize): temporal passes (TAA) start again from this frame, and the motion vectors are
+    0. True by default, so a FrameData made by hand is a frame of its own; RenderSystem sets it
+    False when the previous frame drew the same camera (and then previous_view_projection is set).
+    jitter: (2,) where this frame samples each pixel, in pixels from its centre (x right, y up;
+    engine/render/taa.py's sequence; (0, 0): the centre). `projection` stays unjittered:
+    the raster passes that write the G-buffer's depth, the sky and the transparent surfaces apply it
+    (:meth:`jittered_view_projection`), the shadow maps and the screen-space passes do not.
+    dt: seconds since the previous frame (what adapts over time, such as the automatic exposure,
+    moves by it; 0 for a still).
     """
 
     view: np.ndarray = field(default_factory=_eye)
@@ -145,11 +159,24 @@ class FrameData:
     environment: EnvironmentData | None = None
     textures: dict[str, TextureData] = field(default_factory=dict)
     mesh_keys: frozenset[str] | None = None
+    dt: float = 0.0
+    cut: bool = True
+    jitter: tuple[float, float] = (0.0, 0.0)
 
     @property
     def view_projection(self) -> np.ndarray:
         """(4, 4) world-to-clip, projection @ view."""
         return self.projection @ self.view
+
+    @property
+    def history(self) -> bool:
+        """Whether this frame may reproject into the previous one: not a cut, and the previous
+        view-projection known."""
+        return not self.cut and self.previous_view_projection is not None
+
+    def jittered_view_projection(self, size: tuple[int, int]) -> np.ndarray:
+        """(4, 4) world-to-clip with this frame's jitter for an image of `size` (width, height)."""
+        return jitter_matrix(self.jitter, size) @ self.view_projection
 
     def get(self, cls: type[S]) -> S | None:
         """This frame's settings of type `cls`: None for an Effect that is off, the defaults for an
@@ -179,6 +206,16 @@ def perspective(vertical_fov: float, aspect: float, near: float, far: float) -> 
     m[2, 2] = (far + near) / (near - far)
     m[2, 3] = 2.0 * far * near / (near - far)
     m[3, 2] = -1.0
+    return m
+
+
+def jitter_matrix(jitter: tuple[float, float], size: tuple[int, int]) -> np.ndarray:
+    """(4, 4) clip-space translation after which each pixel of an image of `size` (width, height)
+    samples the scene `jitter` pixels (x right, y up) from its centre: clip x += -2 jitter_x / width
+    * w (so NDC moves by that much), likewise y."""
+    m = np.eye(4)
+    m[0, 3] = -2.0 * float(jitter[0]) / float(size[0])
+    m[1, 3] = -2.0 * float(jitter[1]) / float(size[1])
     return m
 
 

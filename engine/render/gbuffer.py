@@ -10,8 +10,21 @@ RT1               RGBA16F         world-space unit shading normal xyz, metallic
 RT2 (emissive)    RGBA16F         emissive radiance rgb (linear), material ambient occlusion
 RT3 (specular)    RGBA8 UNORM     dielectric reflectance at normal incidence f0.rgb, clearcoat weight
 RT4 (coat)        R8 UNORM        clearcoat perceptual roughness
+RT5 (motion)      RG16F           screen-space motion: uv in the previous frame minus uv in this one
 depth             DEPTH32F        window depth 0..1 (1: nothing drawn; OpenGL's default depth range)
 ================  ==============  ===============================================================
+
+Motion vectors (:data:`MOTION`, the temporal passes' input): GL uv (x right, y up, 0..1 over the
+frame), unjittered, of the surface point a pixel sees, from this frame's clip position to the
+previous frame's: the camera's motion (``FrameData.previous_view_projection``), the object's
+(``Draw.previous_world``; instance matrices and skinned poses as the previous frame drew them, kept by
+engine/render/meshes.py), both. Sky pixels get the camera's rotation alone (the sky is infinitely
+far: shaders/gbuffer/sky_motion.comp). On a cut (``FrameData.history`` false) every motion is 0.
+Read the previous uv of pixel ``p`` as ``(p + 0.5) / size + motion``.
+
+Jitter: every draw is moved by ``FrameData.jitter`` (a clip-space translation, ``u_jitter``), so
+the depth, the surfaces and the motion vectors of TAA's sub-pixel samples agree; the motion vectors
+themselves are computed from the unjittered matrices.
 
 RT3's f0 is what a non-metal reflects head-on: ((ior - 1) / (ior + 1))^2 grey in the metallic
 workflow (0.04 at UsdPreviewSurface's default ior 1.5), ``specularColor`` in the specular workflow
@@ -58,7 +71,7 @@ import numpy as np
 from engine.components.effects import MaterialOverride
 from engine.components.render import Material, MeshData, TextureRef
 from engine.render import textures as tex
-from engine.render.frame import Draw, FrameData
+from engine.render.frame import Draw, FrameData, jitter_matrix
 from engine.render.meshes import GpuMesh, GpuSkin, MeshCache
 from engine.render.passes import Pass, RenderContext, Target, View
 from engine.render.shaders import DefineValue
@@ -72,11 +85,17 @@ NORMAL_METALLIC = "gbuffer.normal_metallic"
 EMISSIVE = "gbuffer.emissive"
 SPECULAR = "gbuffer.specular"
 COAT = "gbuffer.coat"
+#: RG16F screen-space motion vectors (see the module docstring): what SSR's, SSAO's and TAA's
+#: temporal paths reproject with.
+MOTION = "gbuffer.motion"
 DEPTH = "gbuffer.depth"
 
 VERTEX = "gbuffer/gbuffer.vert"
 FRAGMENT = "gbuffer/gbuffer.frag"
 VIEW_SHADER = "gbuffer/view.comp"
+SKY_MOTION_SHADER = "gbuffer/sky_motion.comp"
+#: Motion, in pixels, at which the ``motion`` view saturates.
+MOTION_VIEW_PIXELS = 16.0
 
 #: UsdPreviewSurface inputs a texture may replace, in the order of their texture units (MAP_*).
 MAPS = ("diffuseColor", "metallic", "roughness", "normal", "occlusion", "emissiveColor", "opacity",
@@ -130,6 +149,13 @@ def bind_skin(meshes: MeshCache, draw: Draw) -> tuple[GpuSkin | None, dict[str, 
         return None, {}
     skin.bind()
     return skin, {"SKINNED": True, "SKIN_DUAL_QUATERNION": bool(draw.skin.dual_quaternion)}
+
+
+def jitter_uniform(frame: FrameData, size: tuple[int, int]) -> tuple[float, float]:
+    """gbuffer.vert's ``u_jitter`` for `frame` at `size`: the clip-space offset per unit w of
+    FrameData.jitter (the x and y translations of :func:`~engine.render.frame.jitter_matrix`)."""
+    m = jitter_matrix(frame.jitter, size)
+    return (float(m[0, 3]), float(m[1, 3]))
 
 
 def override_vector(settings: MaterialOverride | None) -> tuple[float, float, float, float]:
@@ -215,6 +241,7 @@ class GBufferPass(Pass):
         Target(EMISSIVE, 4, "f2"),
         Target(SPECULAR, 4, "f1"),
         Target(COAT, 1, "f1"),
+        Target(MOTION, 2, "f2"),
         Target(DEPTH, depth=True),
     )
     views = (
@@ -226,6 +253,8 @@ class GBufferPass(Pass):
         View("occlusion", raw=True, doc="the material's ambient occlusion"),
         View("f0", raw=True, doc="the dielectric reflectance at normal incidence (specularColor, or from ior)"),
         View("clearcoat", raw=True, doc="clearcoat weight in red, its roughness in green"),
+        View("motion", raw=True, doc=f"the motion vectors: 0.5 + motion / {MOTION_VIEW_PIXELS:g} px in red (x) and "
+             "green (y), grey where nothing moves"),
     )
 
     def __init__(self, gpu: RenderContext) -> None:
@@ -244,7 +273,8 @@ class GBufferPass(Pass):
                 self._fbo.release()
             t = self.targets
             self._fbo = self.ctx.framebuffer(
-                color_attachments=[t[ALBEDO_ROUGHNESS], t[NORMAL_METALLIC], t[EMISSIVE], t[SPECULAR], t[COAT]],
+                color_attachments=[t[ALBEDO_ROUGHNESS], t[NORMAL_METALLIC], t[EMISSIVE], t[SPECULAR], t[COAT],
+                                   t[MOTION]],
                 depth_attachment=t[DEPTH],
             )
             self._fbo_generation = t.generation
@@ -270,6 +300,25 @@ class GBufferPass(Pass):
             # Sampler objects override a texture's own sampling state on their unit: unbind them,
             # or the next pass's textures on units 0..6 would be read with the materials' samplers.
             ctx.clear_samplers(0, len(MAPS))
+        previous = frame.previous_view_projection
+        if frame.history and previous is not None and not np.array_equal(previous, frame.view_projection):
+            self._sky_motion(frame)  # (a still camera leaves the sky's 0 exact)
+
+    def _sky_motion(self, frame: FrameData) -> None:
+        """The camera's motion on the pixels nothing was drawn on (sky_motion.comp)."""
+        assert frame.previous_view_projection is not None
+        t = self.targets
+        size = t.size
+        self.gpu.dispatch(
+            self.shaders.compute(SKY_MOTION_SHADER), size, textures=[("u_depth", t[DEPTH])],
+            images=[(t[MOTION], True, True, 0)],
+            uniforms={
+                "u_inverse_view_projection": np.linalg.inv(frame.view_projection),
+                "u_previous_view_projection": np.asarray(frame.previous_view_projection, dtype=float),
+                "u_camera_position": tuple(float(c) for c in frame.camera_position),
+                "u_jitter": (2.0 * frame.jitter[0] / size[0], 2.0 * frame.jitter[1] / size[1]),
+            },
+        )
 
     def _draw(
         self, frame: FrameData, draw: Draw, prepared: set[int], override: tuple[float, float, float, float]
@@ -292,6 +341,10 @@ class GBufferPass(Pass):
             assert draw.instances is not None
             batch = self.instances.get(draw.instance_key, draw.instances, draw.instance_version)
         skin, skinned = bind_skin(self.meshes, draw)
+        history = frame.history
+        if skin is not None:
+            skin.bind_previous(current=not history)
+        previous_world = draw.previous_world if history and draw.previous_world is not None else draw.world
         for first, count, material in group_ranges(gpu, draw):
             if is_transparent(material, draw.mesh):
                 continue  # the transparent pass draws it
@@ -300,13 +353,18 @@ class GBufferPass(Pass):
             colors = bool(material.vertex_color) and gpu.has_colors
             program = self.shaders.program(
                 VERTEX, FRAGMENT,
-                {**defines(gpu.has_uvs, gpu.has_tangents, instanced, bound.layout, alpha_test, colors), **skinned},
+                {**defines(gpu.has_uvs, gpu.has_tangents, instanced, bound.layout, alpha_test, colors), **skinned,
+                 "MOTION_VECTORS": True},
             )
             if id(program) not in prepared:
                 set_uniform(program, "u_view_projection", frame.view_projection)
+                set_uniform(program, "u_jitter", jitter_uniform(frame, self.targets.size))
+                set_uniform(program, "u_previous_view_projection",
+                            frame.previous_view_projection if history else frame.view_projection)
                 set_uniform(program, "u_override", override)
                 prepared.add(id(program))
             set_uniform(program, "u_model", draw.world)
+            set_uniform(program, "u_previous_model", previous_world)
             set_uniform(program, "u_normal_matrix", normal_matrix)
             set_uniform(program, "u_handedness", 1.0 if det > 0 else -1.0)
             set_uniform(program, "u_double_sided", bool(draw.double_sided))
@@ -315,14 +373,14 @@ class GBufferPass(Pass):
                 self.ctx.front_face = "ccw" if det > 0 else "cw"
                 gpu.vertex_array(self.ctx, program, skin=skin).render(moderngl.TRIANGLES, vertices=count, first=first)
                 continue
-            for buffer, n, sign in (
-                (batch.buffer, batch.positive, 1.0),
-                (batch.mirrored, batch.count - batch.positive, -1.0),
+            for buffer, previous, n, sign in (
+                (batch.buffer, batch.previous, batch.positive, 1.0),
+                (batch.mirrored, batch.previous_mirrored, batch.count - batch.positive, -1.0),
             ):
                 if buffer is None or n == 0:
                     continue
                 self.ctx.front_face = "ccw" if det * sign > 0 else "cw"
-                vao = gpu.vertex_array(self.ctx, program, buffer)
+                vao = gpu.vertex_array(self.ctx, program, buffer, previous=previous if history else None)
                 vao.render(moderngl.TRIANGLES, vertices=count, first=first, instances=n)
 
     def _material(self, m: Material, frame: FrameData) -> _BoundMaterial:
@@ -340,9 +398,11 @@ class GBufferPass(Pass):
                 ("u_emissive", t[EMISSIVE]),
                 ("u_specular", t[SPECULAR]),
                 ("u_coat", t[COAT]),
+                ("u_motion", t[MOTION]),
                 ("u_depth", t[DEPTH]),
             ],
             images=[(out, False, True, 0)],
+            uniforms={"u_motion_scale": (t.size[0] / MOTION_VIEW_PIXELS, t.size[1] / MOTION_VIEW_PIXELS)},
         )
 
     def release(self) -> None:

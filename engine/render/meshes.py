@@ -16,6 +16,13 @@ key changes, and its joints a storage buffer (binding :data:`SKIN_BINDING`, std4
 :data:`JOINT_FLOATS`-float record a joint: the linear-blend matrix ``skinning * geomBind``, the
 dual quaternion of the skinning transform's rigid part, and ``scale * geomBind``, column-major),
 rewritten when ``Skin.version`` changes (shaders/common/skinning.glsl reads it).
+
+For the G-buffer's motion vectors both caches keep what the previous frame drew: a batch whose
+matrices changed keeps its previous buffers (``GpuInstances.previous``, the vertex attribute
+:data:`PREVIOUS_INSTANCE_ATTRIBUTE`) as long as its instances line up one to one (same count, same
+ones dropped and mirrored; else the current ones stand in), and a skin its previous joint records
+(binding :data:`SKIN_PREVIOUS_BINDING`). "Previous" is the state at the first use of the frame
+before: a batch or skin that did not change this frame is its own previous.
 """
 
 from __future__ import annotations
@@ -41,10 +48,14 @@ ATTRIBUTES: dict[str, tuple[str, int]] = {
 }
 #: The per-instance matrix attribute (mat4, four locations, one step per instance).
 INSTANCE_ATTRIBUTE = "in_instance"
+#: The same matrix as the previous frame drew it (the G-buffer's motion vectors).
+PREVIOUS_INSTANCE_ATTRIBUTE = "in_previous_instance"
 #: The skinning attributes (Skin.joints, Skin.weights) -> format.
 SKIN_ATTRIBUTES = {"in_joints": "4i", "in_weights": "4f"}
 #: Storage buffer binding of the joint records (shaders/common/skinning.glsl).
 SKIN_BINDING = 8
+#: Storage buffer binding of the previous frame's joint records (the G-buffer's motion vectors).
+SKIN_PREVIOUS_BINDING = 9
 #: Floats per joint record: mat4 linear-blend matrix, vec4 real and vec4 dual quaternion, mat4 scale.
 JOINT_FLOATS = 40
 
@@ -62,9 +73,10 @@ class GpuMesh:
     bounds: np.ndarray = field(default_factory=lambda: np.zeros((2, 3)))
     buffers: dict[str, moderngl.Buffer] = field(default_factory=dict)
     index: moderngl.Buffer | None = None
-    # (id(program), instance buffer glo, skin joints glo) -> (program, vertex array); holding the
-    # program keeps its id unique
-    _vaos: dict[tuple[int, int, int], tuple[moderngl.Program, moderngl.VertexArray]] = field(default_factory=dict)
+    # (id(program), instance buffer glo, skin joints glo, previous instance buffer glo) -> (program,
+    # vertex array); holding the program keeps its id unique
+    _vaos: dict[tuple[int, int, int, int], tuple[moderngl.Program, moderngl.VertexArray]] = field(
+        default_factory=dict)
 
     @property
     def has_uvs(self) -> bool:
@@ -80,12 +92,16 @@ class GpuMesh:
 
     def vertex_array(
         self, ctx: moderngl.Context, program: moderngl.Program, instances: moderngl.Buffer | None = None,
-        skin: GpuSkin | None = None,
+        skin: GpuSkin | None = None, previous: moderngl.Buffer | None = None,
     ) -> moderngl.VertexArray:
         """A vertex array binding this mesh's buffers (and `instances`, the per-instance matrices;
-        `skin`, the joint influences) to `program`'s inputs, cached per (program, instance buffer,
-        skin buffers)."""
-        key = (id(program), instances.glo if instances is not None else 0, skin.joints.glo if skin is not None else 0)
+        `previous`, the same as the previous frame drew them, `instances` when None; `skin`, the
+        joint influences) to `program`'s inputs, cached per (program, instance buffer, skin buffers,
+        previous instance buffer)."""
+        if program.get(PREVIOUS_INSTANCE_ATTRIBUTE, None) is None or previous is None:
+            previous = instances
+        key = (id(program), instances.glo if instances is not None else 0, skin.joints.glo if skin is not None else 0,
+               previous.glo if previous is not None and previous is not instances else 0)
         cached = self._vaos.get(key)
         if cached is not None:
             return cached[1]
@@ -99,6 +115,9 @@ class GpuMesh:
             if instances is None:
                 raise ValueError(f"the shader reads {INSTANCE_ATTRIBUTE} but no instance buffer was given")
             content.append((instances, "16f/i", INSTANCE_ATTRIBUTE))
+        if program.get(PREVIOUS_INSTANCE_ATTRIBUTE, None) is not None:
+            assert previous is not None
+            content.append((previous, "16f/i", PREVIOUS_INSTANCE_ATTRIBUTE))
         for name, fmt in SKIN_ATTRIBUTES.items():
             if program.get(name, None) is not None:
                 if skin is None:
@@ -110,7 +129,7 @@ class GpuMesh:
 
     def forget_instances(self, buffer: moderngl.Buffer) -> None:
         """Release the vertex arrays that bind `buffer` (before it is released)."""
-        for key in [k for k in self._vaos if k[1] == buffer.glo]:
+        for key in [k for k in self._vaos if buffer.glo in (k[1], k[3])]:
             self._vaos.pop(key)[1].release()
 
     def forget_skin(self, joints: moderngl.Buffer) -> None:
@@ -231,6 +250,9 @@ class GpuInstances:
     each; mirrored: the others (count - positive); None where there are none. count: instances kept
     (degenerate ones are dropped). max_scale: the largest axis scale of any instance.
     origins: (count, 3) float64 instance origins in the entity's space (for bounds).
+    previous, previous_mirrored: `buffer` and `mirrored` as the previous frame drew them, or None
+    when they are the same (or do not line up with these instances). kept: (N,) bool, the source
+    rows kept; mirror: (N,) bool, the source rows drawn mirrored.
     """
 
     source: np.ndarray
@@ -241,6 +263,10 @@ class GpuInstances:
     positive: int
     max_scale: float
     origins: np.ndarray
+    previous: moderngl.Buffer | None = None
+    previous_mirrored: moderngl.Buffer | None = None
+    kept: np.ndarray | None = None
+    mirror: np.ndarray | None = None
 
 
 class InstanceCache:
@@ -256,16 +282,46 @@ class InstanceCache:
         self.uploads = 0
 
     def get(self, key: str, matrices: np.ndarray, version: int) -> GpuInstances:
-        """The buffer of batch `key`, uploading `matrices` ((N, 4, 4) instance-to-entity) when new."""
+        """The buffer of batch `key`, uploading `matrices` ((N, 4, 4) instance-to-entity) when new.
+        The first call of a frame also moves the previous frame's buffers to ``previous`` (see the
+        module docstring)."""
+        first = key not in self._seen
         self._seen.add(key)
         entry = self._entries.get(key)
         if entry is not None and entry.source is matrices and entry.version == version:
+            if first:
+                self._release_previous(entry)  # unchanged since the last frame: its own previous
             return entry
+        if entry is not None and not first:  # a second change in one frame: the previous frame's stays
+            previous = (entry.previous, entry.previous_mirrored)
+            entry.previous = entry.previous_mirrored = None
+        elif entry is not None:
+            self._release_previous(entry)
+            previous = (entry.buffer, entry.mirrored)
+            entry.buffer = entry.mirrored = None
+        else:
+            previous = (None, None)
+        new = self._upload(matrices, version)
         if entry is not None:
             self._release(entry)
+            lines_up = entry.kept is not None and entry.mirror is not None and new.kept is not None \
+                and new.mirror is not None and np.array_equal(entry.kept, new.kept) \
+                and np.array_equal(entry.mirror, new.mirror)
+            if lines_up:
+                new.previous, new.previous_mirrored = previous
+            else:
+                for buffer in previous:
+                    if buffer is not None:
+                        self.meshes.forget_instances(buffer)
+                        buffer.release()
+        self._entries[key] = new
+        return new
+
+    def _upload(self, matrices: np.ndarray, version: int) -> GpuInstances:
         m = np.asarray(matrices, dtype=np.float64).reshape(-1, 4, 4)
         det = np.linalg.det(m[:, :3, :3]) if len(m) else np.zeros(0)
         keep = np.isfinite(det) & (np.abs(det) > 1e-30)
+        mirror = keep & (det < 0)
         m, det = m[keep], det[keep]
         self.uploads += 1
         buffers = []
@@ -274,9 +330,8 @@ class InstanceCache:
             buffers.append(self.ctx.buffer(columns.tobytes()) if len(part) else None)
         scale = float(np.sqrt((m[:, :3, :3] ** 2).sum(axis=1)).max()) if len(m) else 0.0
         positive = int((det > 0).sum())
-        entry = GpuInstances(matrices, version, buffers[0], buffers[1], len(m), positive, scale, m[:, :3, 3].copy())
-        self._entries[key] = entry
-        return entry
+        return GpuInstances(matrices, version, buffers[0], buffers[1], len(m), positive, scale, m[:, :3, 3].copy(),
+                            kept=keep, mirror=mirror)
 
     def end_frame(self) -> list[str]:
         """Release the batches not drawn since the last call; returns their keys."""
@@ -287,10 +342,19 @@ class InstanceCache:
         return gone
 
     def _release(self, entry: GpuInstances) -> None:
+        self._release_previous(entry)
         for buffer in (entry.buffer, entry.mirrored):
             if buffer is not None:
                 self.meshes.forget_instances(buffer)
                 buffer.release()
+        entry.buffer = entry.mirrored = None
+
+    def _release_previous(self, entry: GpuInstances) -> None:
+        for buffer in (entry.previous, entry.previous_mirrored):
+            if buffer is not None:
+                self.meshes.forget_instances(buffer)
+                buffer.release()
+        entry.previous = entry.previous_mirrored = None
 
     def __len__(self) -> int:
         return len(self._entries)
@@ -304,21 +368,31 @@ class InstanceCache:
 @dataclass(slots=True, eq=False)
 class GpuSkin:
     """One skin on the GPU. joints, weights: the (N, 4) influence vertex buffers; buffer: the joint
-    records (storage buffer); version: the Skin.version they hold."""
+    records (storage buffer); version: the Skin.version they hold. previous: the records the
+    previous frame drew, or None when they are `buffer`'s."""
 
     source: Skin
     version: int
     joints: moderngl.Buffer
     weights: moderngl.Buffer
     buffer: moderngl.Buffer
+    previous: moderngl.Buffer | None = None
 
     def bind(self) -> None:
         """Bind the joint records to SKIN_BINDING for the next draws."""
         self.buffer.bind_to_storage_buffer(SKIN_BINDING)
 
+    def bind_previous(self, current: bool = False) -> None:
+        """Bind the previous frame's joint records (this frame's with `current`) to
+        SKIN_PREVIOUS_BINDING for the next draws."""
+        previous = self.previous if self.previous is not None and not current else self.buffer
+        previous.bind_to_storage_buffer(SKIN_PREVIOUS_BINDING)
+
     def release(self) -> None:
-        for buffer in (self.joints, self.weights, self.buffer):
-            buffer.release()
+        for buffer in (self.joints, self.weights, self.buffer, self.previous):
+            if buffer is not None:
+                buffer.release()
+        self.previous = None
 
 
 def joint_records(skin: Skin) -> np.ndarray:
@@ -356,6 +430,7 @@ class SkinCache:
         """The GPU copy of `skin`, its joints rewritten when its version changed; None when its
         influences do not fit the `vertices` of the mesh drawn (the mesh is then drawn unskinned)."""
         key = skin.key or f"#{id(skin)}"
+        first = key not in self._seen
         self._seen.add(key)
         entry = self._entries.get(key)
         joints = np.asarray(skin.joints)
@@ -380,13 +455,23 @@ class SkinCache:
             self.writes += 1
         elif entry.version != skin.version:
             records = joint_records(skin)
-            if entry.buffer.size != records.nbytes:
+            if first:  # the records the previous frame drew become the previous ones
+                if entry.previous is not None:
+                    entry.previous.release()
+                entry.previous, entry.buffer = entry.buffer, self.ctx.buffer(records.tobytes())
+            elif entry.buffer.size != records.nbytes:
                 entry.buffer.release()
                 entry.buffer = self.ctx.buffer(records.tobytes())
             else:
                 entry.buffer.write(records.tobytes())
+            if entry.previous is not None and entry.previous.size != entry.buffer.size:
+                entry.previous.release()  # another joint count: nothing lines up
+                entry.previous = None
             entry.version = skin.version
             self.writes += 1
+        elif first and entry.previous is not None:  # unchanged since the last frame: its own previous
+            entry.previous.release()
+            entry.previous = None
         return entry
 
     def end_frame(self) -> list[str]:

@@ -32,6 +32,8 @@ import numpy as np
 
 from engine.components.effects import Lighting
 from engine.render import gbuffer, lighting, tonemap
+from engine.render.bloom import BloomPass
+from engine.render.exposure import ExposurePass
 from engine.render.frame import FrameData
 from engine.render.gbuffer import GBufferPass
 from engine.render.history import HistoryPass
@@ -55,6 +57,7 @@ from engine.render.shadows import ShadowPass
 from engine.render.sky import SkyPass
 from engine.render.ssao import SSAOPass
 from engine.render.ssr import SSRPass
+from engine.render.taa import TAAPass
 from engine.render.targets import Targets
 from engine.render.textures import TextureCache
 from engine.render.tonemap import TonemapPass
@@ -88,8 +91,12 @@ class ShowViewPass(Pass):
 #: last frame's history), local shadows (raster, the atlas of the shadowed local lights), local
 #: lights (packed and clustered, compute), lighting (compute), sky
 #: (raster, depth-tested background), transparent (raster: the surfaces that are not opaque, lit
-#: forward and blended over the frame), history (the lit HDR kept with mips for next frame's SSR),
-#: the debug view, tonemap (compute).
+#: forward and blended over the frame), TAA (compute: the jittered frame resolved with the previous
+#: ones, before the history so that SSR reflects the resolved image), history (the lit HDR kept with
+#: mips for next frame's SSR),
+#: exposure (compute: metered from the lit frame, kept on the GPU), bloom (compute: the light spread
+#: around, after the history so that SSR does not reflect it, before the debug views so that they
+#: are not bloomed), the debug view, tonemap (compute).
 PASSES: tuple[type[Pass], ...] = (
     GBufferPass,
     ShadowPass,
@@ -101,7 +108,10 @@ PASSES: tuple[type[Pass], ...] = (
     LightingPass,
     SkyPass,
     TransparentPass,
+    TAAPass,
     HistoryPass,
+    ExposurePass,
+    BloomPass,
     ShowViewPass,
     TonemapPass,
 )
@@ -304,7 +314,8 @@ class Renderer:
 
         rt0: (H, W, 4) uint8 albedo.rgb, roughness (value * 255). rt1: (H, W, 4) float32 normal.xyz,
         metallic. emissive: (H, W, 3) float32 radiance. occlusion: (H, W) float32 material ambient
-        occlusion. depth: (H, W) float32 window depth 0..1.
+        occlusion. depth: (H, W) float32 window depth 0..1. motion: (H, W, 2) float32 GL uv motion
+        to the previous frame (x right, y UP, as engine.render.gbuffer says).
         """
         rt2 = self._read(gbuffer.EMISSIVE, 4, np.float16).astype(np.float32)
         return {
@@ -315,6 +326,7 @@ class Renderer:
             "rt3": self._read(gbuffer.SPECULAR, 4, np.uint8).copy(),
             "coat": self._read(gbuffer.COAT, 1, np.uint8)[..., 0].copy(),
             "depth": self._read(gbuffer.DEPTH, 1, np.float32)[..., 0].copy(),
+            "motion": self._read(gbuffer.MOTION, 2, np.float16).astype(np.float32),
         }
 
     def _read(self, name: str, components: int, dtype: type[np.generic]) -> np.ndarray:

@@ -65,7 +65,9 @@ class SkyPass(Pass):
         ctx.viewport = (0, 0, *self.targets.size)
         maps.prefiltered.use(0)
         set_uniform(program, "u_prefiltered", 0)
-        set_uniform(program, "u_inverse_view_projection", np.linalg.inv(frame.view_projection))
+        # Jittered as the G-buffer is (TAA), so the background's samples move with the surfaces'.
+        jittered = frame.jittered_view_projection(self.targets.size)
+        set_uniform(program, "u_inverse_view_projection", np.linalg.inv(jittered))
         set_uniform(program, "u_camera_position", tuple(float(c) for c in frame.camera_position))
         set_uniform(program, "u_env_from_world", np.asarray(env.from_world, dtype=float))
         set_uniform(program, "u_env_radiance", tuple(float(c) for c in env.radiance))

@@ -1,11 +1,15 @@
 """Tone mapping pass (compute): HDR radiance * exposure -> filmic curve -> sRGB OETF -> RGBA8.
 
-Exposure (:func:`exposure_scale`) is ``2^Tonemap.exposure`` times the camera's physical exposure:
-with ``exposure_mode = "camera"``, USD's linear exposure scale of the Camera's exposure attributes,
-``responsivity * 2^exposure * time * (iso / 100) / fStop^2`` (UsdGeomCamera::
-ComputeLinearExposureScale), i.e. ``2^(exposure - EV100)`` with EV100 = log2(N^2 / t) - log2(S / 100)
-(the exposure value at ISO 100; Lagarde & de Rousiers 2014, "Moving Frostbite to PBR", section
-5.1) -- 1 for USD's default camera; with ``"manual"``, ``2^-Tonemap.ev100``. (Frostbite's
+Exposure is a linear factor on radiance, ``2^Tonemap.exposure`` times the exposure of the mode.
+It is read from the GPU, from the storage buffer published in the slot :data:`EXPOSURE` by the
+exposure pass (engine/render/exposure.py; ``exposure_mode = "auto"`` meters the frame there), or,
+in a pipeline without that pass, from a uniform of :func:`exposure_scale` (``auto`` then counts as
+``camera``). :func:`exposure_scale`: with ``exposure_mode = "camera"``, USD's linear exposure
+scale of the Camera's exposure attributes, ``responsivity * 2^exposure * time * (iso / 100) /
+fStop^2`` (UsdGeomCamera::ComputeLinearExposureScale), i.e. ``2^(exposure - EV100)`` with
+EV100 = log2(N^2 / t) - log2(S / 100) (the exposure value at ISO 100; Lagarde & de Rousiers
+2014, "Moving Frostbite to PBR", section 5.1) -- 1 for USD's default camera; with ``"manual"``,
+``2^-Tonemap.ev100``. (Frostbite's
 saturation-based exposure divides by a further 1.2; we keep USD's, so that a USD camera means the
 same here as in other USD renderers.)
 
@@ -21,12 +25,14 @@ from engine.components.effects import Tonemap
 from engine.components.render import Camera
 from engine.render import lighting
 from engine.render.frame import FrameData
-from engine.render.passes import Pass, Target
+from engine.render.passes import Input, Pass, Target
 from engine.render.shaders import DefineValue
 from engine.settings import defines as settings_defines
 from engine.settings import field
 
 LDR = "tonemap.ldr"
+#: The exposure slot this pass reads: the exposure pass publishes its state buffer there.
+EXPOSURE = "tonemap.exposure"
 SHADER = "post/tonemap.comp"
 
 
@@ -66,14 +72,18 @@ class TonemapPass(Pass):
 
     name = "tonemap"
     settings = Tonemap
-    reads = (lighting.HDR,)
+    reads = (lighting.HDR, Input(EXPOSURE, optional=True, define="EXPOSURE_BUFFER"))
     writes = (Target(LDR, 4, "f1"),)
 
     def run(self, frame: FrameData) -> None:
         settings = self.settings_of(frame)
-        shader = self.shaders.compute(SHADER, defines(settings, self.gpu.view.raw))
+        raw = self.gpu.view.raw
+        shader = self.shaders.compute(SHADER, {**defines(settings, raw), **self.input_defines()})
         t = self.targets
+        state = self.input(EXPOSURE)
+        if state is not None:
+            state.bind_to_storage_buffer(0)
         self.gpu.dispatch(
             shader, t.size, textures=[("u_hdr", t[lighting.HDR])], images=[(t[LDR], False, True, 0)],
-            uniforms={"u_exposure": exposure_scale(settings, frame.camera)},
+            uniforms={} if state is not None or raw else {"u_exposure": exposure_scale(settings, frame.camera)},
         )

@@ -120,6 +120,7 @@ class TransparentPass(Pass):
         }
         uniforms.update({
             "u_view_projection": frame.view_projection,
+            "u_jitter": gbuffer.jitter_uniform(frame, self.targets.size),  # TAA's, as the G-buffer's
             "u_override": gbuffer.override_vector(frame.get(MaterialOverride)),
             "u_size": tuple(float(v) for v in self.targets.size),
         })

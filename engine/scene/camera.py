@@ -7,7 +7,9 @@ Camera fields from USD (UsdGeomCamera; lengths converted to metres with the stag
 - near, far = clippingRange; focus_distance = focusDistance; f_stop = fStop;
 - exposure, exposure_iso, exposure_time, exposure_f_stop, exposure_responsivity = ``exposure``,
   ``exposure:iso``, ``exposure:time``, ``exposure:fStop``, ``exposure:responsivity`` (USD 24.08+;
-  the Camera defaults where this USD has no such attribute).
+  the Camera defaults where this USD has no such attribute); exposure_authored = any of them is
+  authored, and then the camera's Tonemap is in ``exposure_mode = "camera"`` unless the prim says
+  otherwise (:func:`honour_camera_exposure`; other cameras are exposed automatically).
 
 Orthographic projection is not supported yet: drawn in perspective, with one warning.
 """
@@ -15,11 +17,13 @@ Orthographic projection is not supported yet: drawn in perspective, with one war
 from __future__ import annotations
 
 import math
+from collections.abc import Collection
 from typing import Any
 
 import numpy as np
 from pxr import UsdGeom
 
+from engine.components.effects import Tonemap
 from engine.components.render import Camera
 from engine.scene import read
 from engine.scene.problems import Problems
@@ -75,7 +79,26 @@ def read_camera(prim: Any, time: Any, meters_per_unit: float, problems: Problems
     result.exposure_time = exposure("exposure:time", result.exposure_time, ge=0.0, le=1e6)
     result.exposure_f_stop = exposure("exposure:fStop", result.exposure_f_stop, gt=0.0, le=1e4)
     result.exposure_responsivity = exposure("exposure:responsivity", result.exposure_responsivity, ge=0.0, le=1e7)
+    result.exposure_authored = any(prim.GetAttribute(name).HasAuthoredValue() for name in EXPOSURE_ATTRIBUTES)
     return result
+
+
+#: UsdGeomCamera's exposure attributes: a camera that authors any of them is exposed by them.
+EXPOSURE_ATTRIBUTES = ("exposure", "exposure:iso", "exposure:time", "exposure:fStop", "exposure:responsivity")
+#: The ``engine:`` name (after the prefix) that picks the exposure mode on a camera prim.
+EXPOSURE_MODE = "tonemap:exposure_mode"
+
+
+def honour_camera_exposure(camera: Camera, settings: list[Any], authored: Collection[str]) -> None:
+    """Expose a camera that authors USD exposure attributes by them: its Tonemap in `settings` gets
+    ``exposure_mode = "camera"``, unless the prim authors ``engine:tonemap:exposure_mode`` (its
+    ``engine:`` names after the prefix are `authored`). Every other camera keeps the default,
+    ``auto``, so that a scene whose lights are in physical units (a 50,000 lux sun) is exposed for."""
+    if not camera.exposure_authored or EXPOSURE_MODE in authored:
+        return
+    for component in settings:
+        if isinstance(component, Tonemap):
+            component.exposure_mode = "camera"
 
 
 def framing_camera(lower: np.ndarray, upper: np.ndarray) -> tuple[Camera, tuple[float, float, float], Any]:

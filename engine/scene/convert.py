@@ -38,8 +38,8 @@ from pxr import Tf, Usd, UsdGeom, UsdLux, UsdShade, UsdSkel
 
 from engine.components.render import DEFAULT_MATERIAL, MeshData, MeshRenderer, PointInstances
 from engine.scene import lights, primitives, usd_log
-from engine.scene.camera import read_camera
-from engine.scene.engine_data import read_engine_data
+from engine.scene.camera import honour_camera_exposure, read_camera
+from engine.scene.engine_data import engine_properties, read_engine_data
 from engine.scene.instancing import point_instances
 from engine.scene.material import MaterialInfo, bound_material, bound_materials, display_color_material, read_material
 from engine.scene.materialx import MaterialXReader, referenced_document, usd_surface_shader
@@ -193,6 +193,8 @@ class Converter:
         elif prim.IsA(UsdGeom.Gprim):
             self.unsupported_gprim(prim, "the entity has no mesh")
         effects, scripts = read_engine_data(prim, self.time, is_camera, self.problems, self.catalog, names)
+        if is_camera:
+            honour_camera_exposure(result.components[0], effects, engine_properties(prim, names))
         result.components.extend(effects)
         if scripts is not None:
             result.components.append(scripts)

@@ -76,8 +76,9 @@ def distant_light(prim: Any, time: Any, problems: Problems) -> DirectionalLight:
         problems.warn(
             f"{path}.inputs:intensity is not authored; using UsdLux's fallback "
             f"{read.fallback(light.GetIntensityAttr(), 50000.0):g} (sunlight in lux), far brighter than the "
-            "engine's default scale of about 3: author an intensity, or expose the camera for it "
-            "(e.g. --set tonemap.exposure=-14)",
+            "engine's default scale of about 3: the automatic exposure (tonemap.exposure_mode=auto, the "
+            "default) exposes for it; with a camera or manual exposure, author an intensity or expose for it "
+            "(e.g. --set tonemap.exposure_mode=manual --set tonemap.ev100=15)",
             path,
         )
     angle = read.number(light.GetAngleAttr(), time, problems, read.fallback(light.GetAngleAttr(), 0.53), ge=0, le=180)

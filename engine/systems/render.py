@@ -28,7 +28,14 @@ view of the World is decided (Bevy's extract step):
   every type's defaults;
 * history: the previous frame's view-projection when the last process() drew the same camera of
   the same World at the same size (else None: a camera cut or a resize, and SSR falls back to the
-  environment for a frame).
+  environment for a frame). ``FrameData.cut`` is set when there is none, after :meth:`RenderSystem.cut`
+  and when a script set ``Camera.cut`` (a teleport; the flag is cleared once drawn): TAA then starts
+  again and the motion vectors are 0;
+* motion: each draw's ``previous_world``, its entity's world matrix as the last process() drew it
+  (from a copy of the TransformStore's matrices, taken when they changed; None for a row that
+  another entity held then); instanced and skinned poses are kept by the renderer's caches;
+* jitter: with TAA on (and not a raw view), the sub-pixel offset of the frame's index since the
+  cut in TAA's sequence (engine/render/taa.py), index 0 unjittered.
 """
 
 from __future__ import annotations
@@ -41,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from engine.components.effects import TAA
 from engine.components.render import (
     DEFAULT_MATERIAL,
     DRAW_EDITS,
@@ -54,8 +62,8 @@ from engine.components.render import (
     PointInstances,
     Skin,
 )
-from engine.components.transform import Transform
-from engine.render import gbuffer
+from engine.components.transform import Transform, TransformStore
+from engine.render import gbuffer, taa
 from engine.render.frame import Draw, EnvironmentData, FrameData, LightData, LocalLightData, perspective
 from engine.render.renderer import Renderer
 from engine.settings import Effect, field_values
@@ -105,21 +113,57 @@ class RenderSystem:
         self._plan: tuple[Any, list[_Group], list[Any], list[Candidate]] | None = None
         self._plans = 0
         self._keys: tuple[Any, frozenset[str]] | None = None
+        #: Frames drawn with TAA since the last cut (the next frame's index in the jitter sequence).
+        self._taa_frames = 0
+        # (id of the store, its version and row count when copied, affine (N, 12), entity (N,)): the
+        # world matrices the last frame drew, for Draw.previous_world.
+        self._drawn_rows: tuple[int, int, int, np.ndarray, np.ndarray] | None = None
 
     def process(self, world: World, dt: float) -> None:
-        """Extract this frame from `world` and render it (`dt`, seconds, is unused)."""
+        """Extract this frame from `world` and render it; `dt` (seconds) becomes FrameData.dt."""
         frame = self.extract(world)
+        frame.dt = float(dt)
         self.last_frame = frame
         self.renderer.render(frame)
         camera_entity = self._camera(world)
         self._previous = (
             None if camera_entity is None else (id(world), camera_entity, self.renderer.size, frame.view_projection)
         )
+        if camera_entity is not None:
+            world.component(camera_entity, Camera).cut = False  # the cut is drawn
+        self._taa_frames = (0 if frame.cut else self._taa_frames) + 1 if self._taa_active(frame) else 0
+        store = world.transforms
+        last = self._drawn_rows
+        if last is None or last[:3] != (id(store), store.version, store.count):
+            n = store.count
+            self._drawn_rows = (id(store), store.version, n, store.affine[:n].copy(), store.entity[:n].copy())
+
+    def _taa_active(self, frame: FrameData) -> bool:
+        """Whether `frame` is resolved by TAA (on, and not a raw view)."""
+        return frame.get(TAA) is not None and not self.renderer.view_of(frame).raw
+
+    def _jitter(self, frame: FrameData) -> tuple[float, float]:
+        """`frame`'s sub-pixel jitter (see the module docstring)."""
+        settings = frame.get(TAA)
+        if settings is None or not settings.jitter or not self._taa_active(frame):
+            return (0.0, 0.0)
+        return taa.jitter_offset(0 if frame.cut else self._taa_frames)
+
+    def _previous_world(self, store: TransformStore, row: int) -> np.ndarray | None:
+        """(4, 4) world matrix of `row` as the last frame drew it, or None when unknown (the row
+        was another entity's, or did not exist)."""
+        last = self._drawn_rows
+        if last is None or last[0] != id(store) or row >= last[2] or last[4][row] != store.entity[row]:
+            return None
+        m = np.eye(4)
+        m[:3, :] = last[3][row].reshape(3, 4)
+        return m
 
     def cut(self) -> None:
-        """A camera cut: the next frame uses no history of this one (SSR's reprojected frame), as
-        after a resize. A sequence's frames are cut so that each is what a render of its time code
-        alone gives, whichever process renders it."""
+        """A camera cut: the next frame uses no history of this one (SSR's reprojected frame, TAA's
+        resolve, the motion vectors), as after a resize (a script sets ``Camera.cut`` instead). A
+        sequence's frames are cut so that each is what a render of its time code alone gives,
+        whichever process renders it."""
         self._previous = None
 
     def extract(self, world: World) -> FrameData:
@@ -132,11 +176,14 @@ class RenderSystem:
                 textures=world.textures,
                 mesh_keys=frozenset(world.meshes),
             )
-        camera = self._checked_camera(world, camera_entity, world.component(camera_entity, Camera))
+        component = world.component(camera_entity, Camera)
+        camera = self._checked_camera(world, camera_entity, component)
         cam_world = rigid(world.transforms.world_matrix(world.component(camera_entity, Transform).row))
         width, height = self.renderer.size
         aspect = width / height
-        return FrameData(
+        # A cut (Camera.cut, a teleport) is a frame without a previous one, for every temporal pass.
+        previous = None if component.cut else self._previous_view_projection(world, camera_entity)
+        frame = FrameData(
             view=np.linalg.inv(cam_world),
             projection=perspective(fit_vertical_fov(camera, aspect), aspect, camera.near, camera.far),
             camera_position=cam_world[:3, 3].copy(),
@@ -144,14 +191,17 @@ class RenderSystem:
             far=camera.far,
             camera=camera,
             settings=self._settings(world, camera_entity),
-            previous_view_projection=self._previous_view_projection(world, camera_entity),
+            previous_view_projection=previous,
             lights=self._lights(world),
             local_lights=local_lights(world),
             draws=self._draws(world),
             environment=self._environment(world),
             textures=world.textures,
             mesh_keys=self._mesh_keys(world),
+            cut=previous is None,
         )
+        frame.jitter = self._jitter(frame)
+        return frame
 
     def _checked_camera(self, world: World, camera_entity: int, camera: Camera) -> Camera:
         """`camera`, or a copy with the fields a projection or an exposure cannot use (a script may
@@ -287,7 +337,8 @@ class RenderSystem:
                 for i in singles:
                     out.append(Draw(mesh_key=group.mesh_key, mesh=group.mesh, world=matrices[i].astype(np.float64),
                                     material=group.material, materials=group.materials,
-                                    double_sided=group.double_sided))
+                                    double_sided=group.double_sided,
+                                    previous_world=self._previous_world(store, int(group.rows[i]))))
                 matrices = matrices[~mirrored] if len(group.rows) >= BATCH_MIN else matrices[:0]
             if len(matrices):
                 out.append(Draw(mesh_key=group.mesh_key, mesh=group.mesh, world=np.eye(4), material=group.material,
@@ -317,6 +368,7 @@ class RenderSystem:
                         instances=batch.matrices,
                         instance_key=f"{entity}:{index}",
                         instance_version=batch.version,
+                        previous_world=self._previous_world(world.transforms, transform.row),
                     )
                 )
         return out
@@ -374,7 +426,7 @@ class RenderSystem:
                                 double_sided=group.double_sided))
         for c in singles:
             out.append(Draw(mesh_key=c.mesh_key, mesh=c.mesh, world=store.world_matrix(c.row), material=c.material,
-                            double_sided=bool(c.group[1])))
+                            double_sided=bool(c.group[1]), previous_world=self._previous_world(store, c.row)))
         return out
 
     def _mesh_keys(self, world: World) -> frozenset[str]:
@@ -393,9 +445,11 @@ class RenderSystem:
             return []
         material = world.materials.get(renderer.material, default)
         matrix = world.transforms.world_matrix(transform.row) @ skin.skel_to_mesh
+        previous = self._previous_world(world.transforms, transform.row)
         return [Draw(mesh_key=renderer.mesh, mesh=mesh, world=matrix, material=material,
                      materials=self._group_materials(world, renderer.materials, mesh.groups, material),
-                     double_sided=renderer.double_sided, skin=skin)]
+                     double_sided=renderer.double_sided, skin=skin,
+                     previous_world=previous @ skin.skel_to_mesh if previous is not None else None)]
 
     @staticmethod
     def _group_materials(

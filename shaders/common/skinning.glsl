@@ -3,6 +3,7 @@
 //
 // Defines:
 //   SKIN_DUAL_QUATERNION  1: dual-quaternion skinning, else linear blend skinning
+//   MOTION_VECTORS        1: also the previous frame's joints (skin_previous_position), binding 9
 //
 // Each joint record (std430, engine/render/meshes.py JOINT_FLOATS = 40 floats):
 //   linear  skinning * geomBindTransform: bind-pose mesh space -> posed skeleton space
@@ -38,16 +39,17 @@ vec3 quat_rotate(vec4 q, vec3 v) {
     return v + 2.0 * cross(q.xyz, cross(q.xyz, v) + q.w * v);
 }
 
-// Skin a position, normal and tangent direction from bind-pose mesh space into skeleton space.
-void skin_vertex(inout vec3 position, inout vec3 normal, inout vec3 tangent) {
+// Skin a position, normal and tangent direction from bind-pose mesh space into skeleton space by
+// the records `joints` of the vertex's four influences (heaviest first, weights in_weights).
+void skin_by(SkinJoint joints[4], inout vec3 position, inout vec3 normal, inout vec3 tangent) {
 #if SKIN_DUAL_QUATERNION
     mat4 scale = mat4(0.0);
     vec4 real = vec4(0.0);
     vec4 dual = vec4(0.0);
-    vec4 pivot = skin_joints[in_joints.x].real;
+    vec4 pivot = joints[0].real;
     for (int k = 0; k < 4; ++k) {
         float w = in_weights[k];
-        SkinJoint joint = skin_joints[in_joints[k]];
+        SkinJoint joint = joints[k];
         scale += w * joint.scale;
         float s = dot(joint.real, pivot) < 0.0 ? -w : w;
         real += s * joint.real;
@@ -62,12 +64,35 @@ void skin_vertex(inout vec3 position, inout vec3 normal, inout vec3 tangent) {
     normal = quat_rotate(real, cofactor(mat3(scale)) * normal);
     tangent = quat_rotate(real, mat3(scale) * tangent);
 #else
-    mat4 m = in_weights.x * skin_joints[in_joints.x].linear
-           + in_weights.y * skin_joints[in_joints.y].linear
-           + in_weights.z * skin_joints[in_joints.z].linear
-           + in_weights.w * skin_joints[in_joints.w].linear;
+    mat4 m = in_weights.x * joints[0].linear
+           + in_weights.y * joints[1].linear
+           + in_weights.z * joints[2].linear
+           + in_weights.w * joints[3].linear;
     position = (m * vec4(position, 1.0)).xyz;
     normal = cofactor(mat3(m)) * normal;
     tangent = mat3(m) * tangent;
 #endif
 }
+
+// Skin a position, normal and tangent direction from bind-pose mesh space into skeleton space.
+void skin_vertex(inout vec3 position, inout vec3 normal, inout vec3 tangent) {
+    SkinJoint joints[4] = SkinJoint[4](skin_joints[in_joints.x], skin_joints[in_joints.y],
+                                       skin_joints[in_joints.z], skin_joints[in_joints.w]);
+    skin_by(joints, position, normal, tangent);
+}
+
+#if defined(MOTION_VECTORS) && MOTION_VECTORS
+// The previous frame's joint records (engine/render/meshes.py SKIN_PREVIOUS_BINDING; the current
+// ones when the pose did not change), for the G-buffer's motion vectors.
+layout(std430, binding = 9) readonly buffer SkinJointsPrevious { SkinJoint skin_joints_previous[]; };
+
+// The position `position` had in the previous frame's pose (skeleton space).
+vec3 skin_previous_position(vec3 position) {
+    SkinJoint joints[4] = SkinJoint[4](skin_joints_previous[in_joints.x], skin_joints_previous[in_joints.y],
+                                       skin_joints_previous[in_joints.z], skin_joints_previous[in_joints.w]);
+    vec3 normal = vec3(0.0, 0.0, 1.0);
+    vec3 tangent = vec3(1.0, 0.0, 0.0);
+    skin_by(joints, position, normal, tangent);
+    return position;
+}
+#endif

@@ -6,6 +6,8 @@
 //   RT2 (RGBA16F):      emissive radiance rgb (linear), material ambient occlusion
 //   RT3 (RGBA8 UNORM):  dielectric reflectance f0 rgb, clearcoat weight
 //   RT4 (R8 UNORM):     clearcoat perceptual roughness
+//   motion (RG16F):     screen-space motion, uv of the previous frame minus uv of this one
+//                       (unjittered; 0 on a cut: the pass then gives the current matrices as previous)
 // The layout is declared once in engine/render/gbuffer.py; keep them in step.
 //
 // Defines (from engine/render/gbuffer.py):
@@ -14,6 +16,7 @@
 //                                MAP_*_PRESENT, _CHANNEL, _WRAP_S, _WRAP_T its texture (maps.glsl)
 //   WRAP_*, CHANNEL_*            the TextureRef wrap modes and channels, as engine/render/textures.py numbers them
 //   ALPHA_TEST                   1: discard where opacity < u_opacity_threshold (UsdPreviewSurface opacityThreshold)
+//   MOTION_VECTORS               1 (the G-buffer pass always): write the motion target (gbuffer.vert)
 
 #include "material.glsl"
 
@@ -22,6 +25,15 @@ layout(location = 1) out vec4 out_normal_metallic;
 layout(location = 2) out vec4 out_emissive;
 layout(location = 3) out vec4 out_specular;
 layout(location = 4) out vec4 out_coat;
+#ifndef MOTION_VECTORS
+#define MOTION_VECTORS 0
+#endif
+#if MOTION_VECTORS
+layout(location = 5) out vec4 out_motion;
+
+in vec4 v_clip;            // this frame's unjittered clip position (gbuffer.vert, MOTION_VECTORS)
+in vec4 v_previous_clip;   // the previous frame's
+#endif
 
 void main() {
 #if ALPHA_TEST
@@ -35,4 +47,8 @@ void main() {
     out_emissive = vec4(m.emissive, m.occlusion);
     out_specular = vec4(m.f0, m.clearcoat);
     out_coat = vec4(m.clearcoat_roughness, 0.0, 0.0, 1.0);
+#if MOTION_VECTORS
+    // NDC delta / 2 = uv delta: where this surface point was, seen from where it is now.
+    out_motion = vec4((v_previous_clip.xy / v_previous_clip.w - v_clip.xy / v_clip.w) * 0.5, 0.0, 1.0);
+#endif
 }

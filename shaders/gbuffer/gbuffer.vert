@@ -10,8 +10,15 @@
 //                 posed into skeleton space first, u_model then places the skeleton; with
 //                 SKIN_DUAL_QUATERNION 1 by dual quaternions, else by linear blend. Left undefined
 //                 (0) for every other mesh, whose program is then the same as before skinning existed.
+//   MOTION_VECTORS  1 (the G-buffer pass): v_clip and v_previous_clip, this and the previous frame's
+//                 unjittered clip positions of the vertex, from u_previous_view_projection,
+//                 u_previous_model, in_previous_instance and the previous skinned pose. 0 (the
+//                 transparent pass, which shares this stage): none of them.
 
 #include "common/transforms.glsl"
+#ifndef MOTION_VECTORS
+#define MOTION_VECTORS 0
+#endif
 #ifndef SKINNED
 #define SKINNED 0
 #endif
@@ -33,11 +40,22 @@ in mat4 in_instance;   // instance -> entity, one per instance
 #if VERTEX_COLOR
 in vec4 in_color;      // linear RGB, opacity
 #endif
+#if INSTANCED && MOTION_VECTORS
+in mat4 in_previous_instance;   // in_instance as the previous frame drew it
+#endif
 
 uniform mat4 u_model;              // object (instanced: entity) -> world
 uniform mat3 u_normal_matrix;      // inverse-transpose of u_model's upper 3x3 (non-uniform scale)
 uniform float u_handedness;        // sign of det(u_model's 3x3): a mirroring matrix flips tangent frames
-uniform mat4 u_view_projection;    // world -> clip
+uniform mat4 u_view_projection;    // world -> clip (unjittered)
+uniform vec2 u_jitter;             // this frame's sub-pixel jitter as a clip-space offset per unit w
+                                   // (engine/render/frame.py jitter_matrix: column 3 of x and y)
+#if MOTION_VECTORS
+uniform mat4 u_previous_view_projection;   // the previous frame's world -> clip (unjittered)
+uniform mat4 u_previous_model;             // u_model as the previous frame drew it
+out vec4 v_clip;
+out vec4 v_previous_clip;
+#endif
 
 out vec3 v_world_position;
 out vec3 v_world_normal;
@@ -91,5 +109,20 @@ void main() {
 #else
     v_color = vec4(1.0);
 #endif
-    gl_Position = u_view_projection * world;
+    vec4 clip = u_view_projection * world;
+#if MOTION_VECTORS
+#if INSTANCED
+    mat4 previous_model = u_previous_model * in_previous_instance;
+#else
+    mat4 previous_model = u_previous_model;
+#endif
+#if SKINNED
+    vec4 previous_world = previous_model * vec4(skin_previous_position(in_position), 1.0);
+#else
+    vec4 previous_world = previous_model * vec4(in_position, 1.0);
+#endif
+    v_clip = clip;
+    v_previous_clip = u_previous_view_projection * previous_world;
+#endif
+    gl_Position = vec4(clip.xy + u_jitter * clip.w, clip.zw);
 }

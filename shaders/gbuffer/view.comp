@@ -1,7 +1,7 @@
 #version 430 core
 // G-buffer debug views (compute): one G-buffer value per pixel into the lit HDR target, shown as
 // stored (engine/render/gbuffer.py, GBufferPass.show). Sky pixels hold the G-buffer's clear values
-// (0), except the depth view, which shows the cleared depth 1.
+// (0), except the depth view, which shows the cleared depth 1, and the motion view, the camera's motion.
 //
 // Defines: LOCAL_SIZE, VIEW (one of the VIEW_* below, from GBufferPass.views)
 
@@ -12,6 +12,8 @@ uniform sampler2D u_normal_metallic;    // RT1
 uniform sampler2D u_emissive;           // RT2: emissive rgb, material occlusion
 uniform sampler2D u_specular;           // RT3: dielectric f0 rgb, clearcoat weight
 uniform sampler2D u_coat;               // RT4: clearcoat roughness
+uniform sampler2D u_motion;             // RT5: uv motion to the previous frame
+uniform vec2 u_motion_scale;            // uv -> the view's units: size / the pixels at which it saturates
 uniform sampler2D u_depth;              // depth buffer, 0..1, 1 = nothing drawn
 layout(rgba16f, binding = 0) writeonly uniform image2D u_hdr;
 
@@ -39,6 +41,9 @@ void main() {
     vec3 color = texelFetch(u_specular, pixel, 0).rgb;
 #elif VIEW == VIEW_CLEARCOAT
     vec3 color = vec3(texelFetch(u_specular, pixel, 0).a, texelFetch(u_coat, pixel, 0).r, 0.0);
+#elif VIEW == VIEW_MOTION
+    vec2 motion = clamp(texelFetch(u_motion, pixel, 0).rg * u_motion_scale, -1.0, 1.0);
+    vec3 color = vec3(0.5 + 0.5 * motion, 0.5);
 #else
 #error "unknown VIEW"
 #endif

@@ -6,12 +6,14 @@
 //   CURVE        CURVE_ACES (filmic), CURVE_AGX (filmic) or CURVE_LINEAR (clamp only), then the
 //                sRGB OETF; or CURVE_RAW (debug views: clamp only, no exposure, no OETF:
 //                output = round(value * 255))
+//   EXPOSURE_BUFFER  1: the exposure is read from the exposure pass's buffer (exposure/exposure.glsl)
 
 layout(local_size_x = LOCAL_SIZE, local_size_y = LOCAL_SIZE) in;
 
+#include "exposure/exposure.glsl"
+
 uniform sampler2D u_hdr;                                   // linear RGB radiance
 layout(rgba8, binding = 0) writeonly uniform image2D u_ldr;
-uniform float u_exposure;                                  // linear factor on radiance (engine/render/tonemap.py)
 
 // ACES filmic curve, fitted: Narkowicz 2016 (blog post of 2016-01-06), "ACES Filmic Tone Mapping
 // Curve", a fit of ACES ODT(RRT(x)) for Rec.709 without its 2.4 gamma (max fit error 0.0138).
@@ -71,7 +73,7 @@ void main() {
 #if CURVE == CURVE_RAW
     vec3 display = clamp(hdr, 0.0, 1.0);
 #else
-    vec3 x = hdr * u_exposure;
+    vec3 x = hdr * EXPOSURE;
 #if CURVE == CURVE_ACES
     x = aces_narkowicz(x);
 #elif CURVE == CURVE_AGX
