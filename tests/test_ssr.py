@@ -653,3 +653,32 @@ def test_half_resolution_trace_resolves_the_mirror_image(renderer: Renderer) -> 
     full = read_ssr(renderer)[..., 3] > 0.5
     assert ((full != got) & shrink(expected, 2)).sum() == 0
     assert (full != got).sum() < 0.1 * expected.sum()
+
+
+def test_a_moving_object_is_reflected_where_it_was_in_the_history(renderer: Renderer) -> None:
+    # The camera stays; the red box, alone (so no part of it was hidden last frame), moves left by
+    # 0.6 m between the two frames. Where the mirror now shows the box but showed nothing last
+    # frame, the history has the box only where it was: the hit pixel's motion vector
+    # (gbuffer.MOTION) finds it there. Reprojecting by the camera alone would read last frame's
+    # image at the same place: the black background.
+    settings = SSR(half_res=False, stride=1, refine_steps=0, fade_edge=0.0, max_steps=256)
+    world = mirror_scene((0.3, 1.5, 5.0), settings, boxes=BOXES[:1])
+    system = RenderSystem(renderer)
+    system.process(world, 0.0)
+    frame = system.last_frame
+    assert frame is not None
+    before, _, _ = expected_reflection(frame.view_projection, frame.camera_position, BOXES[:1])
+    box = world.entity("/box0")
+    assert box is not None
+    lo, hi, radiance = BOXES[0]
+    shift = np.array([-0.6, 0.0, 0.0])
+    world.component(box, Transform).translation = tuple((lo + hi) / 2 + shift)
+    update_transforms(world)
+    system.process(world, 0.0)
+    moved = [(lo + shift, hi + shift, radiance)]
+    after, _, _ = expected_reflection(frame.view_projection, frame.camera_position, moved)
+    newly_red = shrink(after == 0, 2) & (before != 0)
+    assert newly_red.sum() > 30, "the moved box shows where it did not"
+    buffer = read_ssr(renderer)
+    assert (buffer[newly_red, 3] > 0.5).all()
+    np.testing.assert_allclose(buffer[newly_red, :3], np.broadcast_to(RED, (int(newly_red.sum()), 3)), rtol=0.05)

@@ -11,7 +11,7 @@ Each frame it keeps one, the pass publishes :data:`HISTORY` (:class:`History`), 
 reads the next frame. It keeps one only while SSR is on, and only for the views that shade the
 whole frame (views declared with ``history``: ``all`` and the SSR debug views): a debug view of the
 G-buffer is no image to reflect. Whether the camera moved is the FrameData's business:
-``previous_view_projection`` is None after a camera cut or a resize, and the SSR pass then ignores
+``FrameData.history`` is false after a camera cut or a resize, and the SSR pass then ignores
 the history.
 """
 

@@ -100,7 +100,7 @@ class SSAOPass(Pass):
 
     def run(self, frame: FrameData) -> None:
         settings = self.settings_of(frame)
-        if frame.previous_view_projection is None:
+        if not frame.history:
             self.frame = 0  # a cut restarts the noise's sequence: the frame is what a fresh start draws
         d = defines(settings)
         full = self.targets.size

@@ -3,12 +3,13 @@
 shaders/ssr/ssr.comp marches each pixel's reflected ray across the depth buffer with the
 perspective-correct DDA of McGuire & Mara 2014 (pixel stride, max steps, max distance, thickness),
 refines the crossing by bisection, jitters the start per pixel and frame, rejects back faces, and
-reads the hit in the previous frame's lit image (engine/render/history.py) reprojected with the
-previous view-projection — at a coarser mip for rougher surfaces (mode ``mip``), or averaged over
-GGX visible-normal rays (mode ``stochastic``, the reference). It writes :data:`REFLECTION`, the
-lighting pass's reflection slot: rgb = reflected radiance, a = confidence (the product of the
-fades). The lighting pass uses it as the split sum's specular radiance where it hit, blended by
-the confidence with the prefiltered environment (shaders/lighting/lighting.comp, ``HAS_SSR``).
+reads the hit in the previous frame's lit image (engine/render/history.py) where its surface was,
+by the hit pixel's motion vector (gbuffer.MOTION: camera and object motion) — at a coarser mip
+for rougher surfaces (mode ``mip``), or averaged over GGX visible-normal rays (mode
+``stochastic``, the reference). It writes :data:`REFLECTION`, the lighting pass's reflection
+slot: rgb = reflected radiance, a = confidence (the product of the fades). The lighting pass
+uses it as the split sum's specular radiance where it hit, blended by the confidence with the
+prefiltered environment (shaders/lighting/lighting.comp, ``HAS_SSR``).
 
 Beyond the paper, a strided step that crosses a silhouette (the depth buffer jumps by more than the
 ray moved) or passes within one step's depth of the surface is marched again pixel by pixel, so a
@@ -29,13 +30,13 @@ beside it; shaders/ssr/upsample.comp then resolves every pixel from its four nea
 by how well their surfaces agree with its own (Stachowiak 2015's resolve, with joint bilateral
 weights).
 
-Without history (first frame, resize, camera cut: ``FrameData.previous_view_projection`` None, or
+Without history (first frame, resize, camera cut: ``FrameData.history`` false, or
 the history pass kept nothing last frame) the buffer is 0 and the environment alone lights the
 specular term. Settings: engine.components.effects.SSR; the pass runs while SSR is on.
 
 With ``temporal`` in the stochastic mode, the trace writes :data:`RAW` and shaders/ssr/temporal.comp
-blends it into an accumulation of the previous frames (reprojected by this pixel's surface point,
-then clipped to the 3x3 neighbourhood's mean +- ``temporal_clip`` standard deviations: Salvi 2016,
+blends it into an accumulation of the previous frames (read where the pixel was last frame, by its
+motion vector, then clipped to the 3x3 neighbourhood's mean +- ``temporal_clip`` standard deviations: Salvi 2016,
 after Karis 2014) with weight ``temporal_alpha``, writing :data:`REFLECTION`. The accumulation is
 dropped whenever the history is (first frame, resize, camera cut) and when a frame is not
 accumulated (SSR off, another mode, ``temporal`` off).
@@ -109,6 +110,7 @@ class SSRPass(Pass):
         gbuffer.DEPTH,
         gbuffer.NORMAL_METALLIC,
         gbuffer.ALBEDO_ROUGHNESS,
+        gbuffer.MOTION,
         Input(HISTORY, optional=True, previous=True),
     )
     writes = (Target(REFLECTION, 4, "f2"), Target(RAW, 4, "f2"), *(Target(name, 4, "f2") for name in ACCUMULATED))
@@ -140,15 +142,16 @@ class SSRPass(Pass):
         settings = self.settings_of(frame)
         accumulate = temporal(settings)
         shader = self.shaders.compute(SHADER, settings_defines(settings))
-        if frame.previous_view_projection is None:
+        if not frame.history:
             self.frame_index = 0  # a cut restarts the jitter's sequence: the frame is what a fresh start draws
         t = self.targets
         history = self.input(HISTORY)
-        has_history = history is not None and history.size == t.size and frame.previous_view_projection is not None
+        has_history = history is not None and history.size == t.size and frame.history
         textures: list[tuple[str, moderngl.Texture]] = [
             ("u_depth", t[gbuffer.DEPTH]),
             ("u_normal_metallic", t[gbuffer.NORMAL_METALLIC]),
             ("u_albedo_roughness", t[gbuffer.ALBEDO_ROUGHNESS]),
+            ("u_motion", t[gbuffer.MOTION]),
             # Without history nothing is read from it (u_has_history): any texture fills the unit.
             ("u_history", history.texture if has_history else t[gbuffer.DEPTH]),
         ]
@@ -158,13 +161,11 @@ class SSRPass(Pass):
             uniforms["u_hiz_levels"] = history_levels(t.size)
         projection = np.asarray(frame.projection, dtype=float)
         view = np.asarray(frame.view, dtype=float)
-        previous = frame.previous_view_projection if frame.previous_view_projection is not None else np.eye(4)
         uniforms.update({
             "u_has_history": has_history,
             "u_inverse_projection": np.linalg.inv(projection),
             "u_to_pixel": to_pixel(projection, t.size),
             "u_view_rotation": view[:3, :3].copy(),
-            "u_view_to_previous_clip": np.asarray(previous, dtype=float) @ np.linalg.inv(view),
             "u_depth_params": (float(projection[2, 2]), float(projection[2, 3])),
             "u_near": float(frame.near),
             "u_frame": self.frame_index,
@@ -252,16 +253,13 @@ class SSRPass(Pass):
             self.accumulated_frames = 0
         previous, following = t[ACCUMULATED[self._current]], t[ACCUMULATED[1 - self._current]]
         previous.filter = (moderngl.LINEAR, moderngl.LINEAR)  # reprojected between texels
-        view = np.asarray(frame.view, dtype=float)
-        last = frame.previous_view_projection if frame.previous_view_projection is not None else np.eye(4)
         self.gpu.dispatch(
             self.shaders.compute(TEMPORAL_SHADER), t.size,
-            textures=[("u_current", t[RAW]), ("u_accumulated", previous), ("u_depth", t[gbuffer.DEPTH])],
+            textures=[("u_current", t[RAW]), ("u_accumulated", previous), ("u_depth", t[gbuffer.DEPTH]),
+                      ("u_motion", t[gbuffer.MOTION])],
             images=[(t[REFLECTION], False, True, 0), (following, False, True, 0)],
             uniforms={
                 "u_has_accumulated": self.accumulated_frames > 0,
-                "u_inverse_projection": np.linalg.inv(np.asarray(frame.projection, dtype=float)),
-                "u_view_to_previous_clip": np.asarray(last, dtype=float) @ np.linalg.inv(view),
                 "u_alpha": blend_weight(settings.temporal_alpha, self.accumulated_frames),
                 "u_clip": float(settings.temporal_clip),
             },

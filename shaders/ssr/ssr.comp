@@ -11,10 +11,10 @@
 // depth buffer thickened by u_thickness; the first crossing is refined by REFINE_STEPS bisections
 // (the seed's "recherche binaire"); the first step is jittered per pixel and per frame by
 // interleaved gradient noise (Jimenez 2014, "Next Generation Post Processing in Call of Duty:
-// Advanced Warfare"). A hit on a back face (its normal along the ray) is rejected. The hit's surface
-// point is moved to the previous frame's clip space (u_view_to_previous_clip = previous
-// view-projection * inverse view) and the history (engine/render/history.py) is read there, at a
-// mip level that covers the GGX lobe's footprint at the hit in the mip mode.
+// Advanced Warfare"). A hit on a back face (its normal along the ray) is rejected. The history
+// (engine/render/history.py) is read where the hit's surface was in the previous frame -- the hit
+// pixel moved by its motion vector (gbuffer.MOTION: the camera's motion and the object's own) --
+// at a mip level that covers the GGX lobe's footprint at the hit in the mip mode.
 //
 // Output: rgb = reflected radiance (linear), a = confidence in [0, 1], the product of the fades
 // (steps, screen edge, rays toward the camera, roughness). 0 where nothing was found. The output
@@ -40,6 +40,7 @@ uniform sampler2D u_depth;               // depth buffer, 0..1, 1 = nothing draw
 uniform sampler2D u_normal_metallic;     // RT1: world normal, metallic
 uniform sampler2D u_albedo_roughness;    // RT0: albedo, perceptual roughness
 uniform sampler2D u_history;             // last frame's lit HDR, with mips
+uniform sampler2D u_motion;              // gbuffer.MOTION: uv in the previous frame minus uv here
 layout(rgba16f, binding = 0) writeonly uniform image2D u_reflection;
 #if HALF_RES
 // The traced pixels' geometry for ssr/upsample.comp: view normal, view depth (0: nothing drawn).
@@ -52,7 +53,6 @@ uniform bool u_has_history;              // false: first frame, resize or camera
 uniform mat4 u_inverse_projection;       // clip -> view
 uniform mat4 u_to_pixel;                 // view -> clip scaled so that xy / w are pixels (GL orientation)
 uniform mat3 u_view_rotation;            // world -> view, for normals
-uniform mat4 u_view_to_previous_clip;    // this frame's view space -> the previous frame's clip space
 uniform vec2 u_depth_params;             // (P[2][2], P[2][3]): view depth = y / (ndc_z + x)
 uniform float u_near;                    // near plane, metres
 uniform int u_frame;                     // frame counter, for the jitter
@@ -300,11 +300,7 @@ vec4 reflect_ray(vec3 origin, vec3 dir, float jitter, float cone_tan, ivec2 size
         return vec4(0.0);                     // the back of a surface: what is there is not on screen
     }
     vec3 hit_view = view_position(hit, size);
-    vec4 previous = u_view_to_previous_clip * vec4(hit_view, 1.0);
-    if (previous.w <= 0.0) {
-        return vec4(0.0);
-    }
-    vec2 uv = previous.xy / previous.w * 0.5 + 0.5;
+    vec2 uv = pixel_center_uv(hit, size) + texelFetch(u_motion, hit, 0).xy;
     if (any(lessThan(uv, vec2(0.0))) || any(greaterThan(uv, vec2(1.0)))) {
         return vec4(0.0);                     // not in last frame's image
     }

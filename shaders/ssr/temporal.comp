@@ -2,8 +2,9 @@
 // Temporal accumulation of the stochastic SSR (compute; engine/render/ssr.py, SSR.temporal).
 //
 // This frame's traced reflection (u_current: rgb radiance, a confidence) is blended into the
-// accumulation of the previous frames (u_accumulated), which is first reprojected — this pixel's
-// surface point moved to the previous frame's clip space — and then clipped to this frame's 3x3
+// accumulation of the previous frames (u_accumulated), which is first reprojected — read where this
+// pixel's surface was in the previous frame, by its motion vector (gbuffer.MOTION: the camera's
+// motion and the object's own) — and then clipped to this frame's 3x3
 // neighbourhood: the box mean +- u_clip * sigma of the neighbourhood's premultiplied values
 // (Salvi 2016, "An Excursion in Temporal Supersampling", GDC: variance clipping, after Karis 2014,
 // "High Quality Temporal Supersampling", SIGGRAPH course: neighbourhood clamp). History that the
@@ -26,12 +27,11 @@ layout(local_size_x = LOCAL_SIZE, local_size_y = LOCAL_SIZE) in;
 uniform sampler2D u_current;             // this frame's trace: rgb radiance, a confidence
 uniform sampler2D u_accumulated;         // previous accumulation, premultiplied, bilinear
 uniform sampler2D u_depth;               // depth buffer, 0..1
+uniform sampler2D u_motion;              // gbuffer.MOTION: uv in the previous frame minus uv here
 layout(rgba16f, binding = 0) writeonly uniform image2D u_reflection;
 layout(rgba16f, binding = 1) writeonly uniform image2D u_next;
 
 uniform bool u_has_accumulated;          // false: first frame, resize, camera cut -> this frame alone
-uniform mat4 u_inverse_projection;       // clip -> view
-uniform mat4 u_view_to_previous_clip;    // this frame's view space -> the previous frame's clip space
 uniform float u_alpha;                   // weight of the new frame, (0, 1]
 uniform float u_clip;                    // half-width of the clipping box, in standard deviations
 
@@ -50,11 +50,8 @@ void main() {
     vec4 result = current;
     float depth = texelFetch(u_depth, pixel, 0).r;
     if (u_has_accumulated && depth < 1.0) {
-        vec2 uv = (vec2(pixel) + 0.5) / vec2(size);
-        vec4 v = u_inverse_projection * vec4(uv * 2.0 - 1.0, depth * 2.0 - 1.0, 1.0);
-        vec4 previous = u_view_to_previous_clip * vec4(v.xyz / v.w, 1.0);
-        vec2 previous_uv = previous.xy / previous.w * 0.5 + 0.5;
-        if (previous.w > 0.0 && all(greaterThanEqual(previous_uv, vec2(0.0))) && all(lessThanEqual(previous_uv, vec2(1.0)))) {
+        vec2 previous_uv = (vec2(pixel) + 0.5) / vec2(size) + texelFetch(u_motion, pixel, 0).xy;
+        if (all(greaterThanEqual(previous_uv, vec2(0.0))) && all(lessThanEqual(previous_uv, vec2(1.0)))) {
             vec4 history = textureLod(u_accumulated, previous_uv, 0.0);
             // Salvi 2016: moments of the 3x3 neighbourhood.
             vec4 m1 = vec4(0.0);
