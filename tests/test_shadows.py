@@ -15,12 +15,14 @@ from pathlib import Path
 import moderngl
 import numpy as np
 import pytest
-from render_helpers import add_sun, camera_world, light_toward, render_world
+from render_helpers import add_sun, camera_world, light_toward, render_world, rotation_with_z
 
 from engine import geometry
-from engine.components import Camera, Lighting, Material, MeshRenderer
+from engine.components import Camera, Lighting, Material, MeshRenderer, TextureData, TextureRef
 from engine.components.effects import Shadows
+from engine.components.render import LocalLight
 from engine.render import shadows
+from engine.render.local_shadows import LocalShadowPass
 from engine.render.renderer import Renderer
 from engine.render.shaders import ShaderLibrary
 from engine.render.shadows import ShadowPass
@@ -41,10 +43,13 @@ def renderer(gl_ctx: moderngl.Context, shaders: ShaderLibrary) -> Iterator[Rende
     r.release()
 
 
-def box_scene(view: str = "shadow", settings: Shadows | None = None, sun: np.ndarray = SUN) -> World:
-    """A 1 x 1.2 x 1 m box standing on a 30 m floor, seen from above and to the side, one sun."""
+def box_scene(view: str = "shadow", settings: Shadows | None = None, sun: np.ndarray = SUN,
+              eye: tuple[float, float, float] = (0.0, 4.5, 3.0),
+              target: tuple[float, float, float] = (-1.0, 0.0, -0.3)) -> World:
+    """A 1 x 1.2 x 1 m box standing on a 30 m floor, seen from above and to the side (or from
+    `eye` toward `target`), one sun."""
     extra = [settings if settings is not None else Shadows(resolution=256)]
-    w = camera_world((0.0, 4.5, 3.0), (-1.0, 0.0, -0.3), Lighting(view=view), *extra, camera=Camera(vertical_fov=0.75))
+    w = camera_world(eye, target, Lighting(view=view), *extra, camera=Camera(vertical_fov=0.75))
     w.meshes["floor"] = geometry.plane(30.0)
     w.meshes["box"] = geometry.box(BOX_MAX - BOX_MIN)
     w.materials["grey"] = Material(diffuse_color=(0.6, 0.6, 0.6), roughness=0.8)
@@ -164,6 +169,22 @@ def test_cascades_cover_near_and_far(renderer: Renderer) -> None:
     assert len(kinds) == 4, kinds  # red, green, blue and yellow all appear
 
 
+def test_a_floor_seen_straight_down_is_shadowed(renderer: Renderer) -> None:
+    """Seen straight down, the whole floor lies at the scene box's farthest view depth, where the
+    last cascade ends; its depths read back from the depth buffer fell beyond it (unshadowed) until
+    the shadow distance was padded by the depth buffer's precision."""
+    system = render_world(renderer, box_scene(eye=(-1.0, 7.0, -0.3), target=(-1.0, 0.0, -0.3)))
+    visibility = renderer.read_hdr()[..., 0]
+    points = world_positions(renderer, system)
+    floor = np.abs(points[..., 1]) < 1e-3
+    shadowed = np.zeros(floor.shape, dtype=bool)
+    shadowed[floor] = expected_shadow(points[floor], SUN)
+    assert floor.mean() > 0.8 and shadowed.sum() > 200
+    dark = floor & (visibility < 0.5)
+    assert abs(int(dark.sum()) - int(shadowed.sum())) < 0.08 * shadowed.sum()
+    assert visibility[erode(shadowed, 3)].max() < 0.05
+
+
 def test_shadows_off_leaves_everything_lit(renderer: Renderer) -> None:
     w = box_scene()
     w.remove_component(w.entity("/camera"), Shadows)
@@ -279,3 +300,51 @@ def test_a_saved_shadow_shader_redraws_the_kept_atlas(gl_ctx: moderngl.Context, 
     finally:
         r.release()
         library.release()
+
+
+# -- cut-out casters leave the lighting pass's textures alone -------------------------------------
+
+
+def cut_out_scene(light: str, cast: bool) -> World:
+    """A glossy green floor seen from 6 m above, lit by `light` (``sun``: from 45 degrees
+    on the left, cascaded shadows; ``sphere``: a small sphere light 3 m up, its own shadow map),
+    shadowed (`cast`) or not; a 1 m plate 1 m over the floor's right side, half of it cut out by
+    an opacity texture, so that it and its shadow are on the right half of the frame only."""
+    settings: list[object] = [Shadows(resolution=256, cascades=2)] if light == "sun" and cast else []
+    w = camera_world((0.0, 6.0, 0.5), (0.0, 0.0, 0.0), Lighting(ambient=0.0, default_light=False), *settings,
+                     camera=Camera(vertical_fov=0.9))
+    w.textures["cut"] = TextureData(np.array([[[0], [255]]], dtype=np.uint8), srgb=False)
+    opacity = TextureRef(texture="cut", channel="r", wrap_s="clamp", wrap_t="clamp")
+    w.meshes["floor"] = geometry.plane(20.0)
+    w.meshes["plate"] = geometry.plane(1.0)
+    w.materials["floor"] = Material(diffuse_color=(0.2, 0.5, 0.1), roughness=0.4)
+    w.materials["cut"] = Material(diffuse_color=(1.0, 1.0, 1.0), opacity_threshold=0.5, textures={"opacity": opacity})
+    w.spawn("/floor", MeshRenderer("floor", "floor"))
+    w.spawn("/plate", MeshRenderer("plate", "cut", double_sided=True), translation=(1.0, 1.0, 0.0),
+            rotation=rotation_with_z((0.0, 0.0, 1.0)))
+    if light == "sun":
+        add_sun(w, (-1.0, 1.0, 0.0), illuminance=3.0)
+    else:
+        w.spawn("/bulb", LocalLight("sphere", intensity=2000.0, radius=0.02, shadows=cast), translation=(0.0, 3.0, 0.0))
+    return w
+
+
+@pytest.mark.parametrize("light", ["sun", "sphere"])
+def test_a_cut_out_caster_changes_nothing_where_its_shadow_is_not(renderer: Renderer, light: str) -> None:
+    """Shadows only take light away: where the cut-out plate's shadow does not fall (the floor's
+    left half) the radiance is the same with and without shadows. The shadow pass alpha-tests the
+    plate through its opacity map, bound with the materials' sampler object (mipmapped); left
+    bound on that texture unit, it made the lighting pass's DFG table (no mipmaps) read 0, and
+    the multi-scatter compensation, 1 + f0 (1 / (scale + bias) - 1), made the direct specular lobe
+    of every dielectric about 400 times too bright (McUsd's sunlit grass: about 60 times)."""
+    hdr = {}
+    for cast in (False, True):
+        render_world(renderer, cut_out_scene(light, cast))
+        hdr[cast] = renderer.read_hdr()
+    assert (renderer.find(ShadowPass) if light == "sun" else renderer.find(LocalShadowPass)).maps is not None
+    left = hdr[False][:, : SIZE[0] // 2 - 4]
+    assert left[..., 1].min() > 1e-3  # lit
+    np.testing.assert_allclose(hdr[True][:, : SIZE[0] // 2 - 4], left, rtol=1e-2)
+    right = slice(SIZE[0] // 2 + 8, None)
+    assert (hdr[True][:, right, 1] <= hdr[False][:, right, 1] * 1.01 + 1e-6).all()  # never brighter
+    assert (hdr[True][:, right, 1] < 0.5 * hdr[False][:, right, 1]).any()  # the plate's shadow is there

@@ -383,7 +383,11 @@ class ShadowPass(Pass):
         corners = np.array([[x, y, z] for x in bounds[:, 0] for y in bounds[:, 1] for z in bounds[:, 2]])
         view_depth = -(np.concatenate([corners, np.ones((8, 1))], axis=1) @ frame.view.T)[:, 2]
         near = float(frame.near)
-        scene_far = float(view_depth.max())
+        # The receivers' view depths come back from the 24-bit depth buffer, a little off: a floor
+        # seen straight down lies at the box's farthest corner, and about half of its pixels came
+        # back beyond the last cascade, unshadowed. Padded by a thousandth and four depth steps.
+        deepest = float(view_depth.max())
+        scene_far = deepest * (1.0 + 1e-3) + deepest * deepest / max(near, 1e-9) * 2.0**-22
         far = min(float(settings.max_distance), float(frame.far), scene_far)
         fade = (NO_FADE, NO_FADE)
         if float(settings.max_distance) < min(float(frame.far), scene_far):
@@ -504,7 +508,14 @@ def draw_depth(gpu: RenderContext, binder: gbuffer.MaterialBinder, frame: FrameD
     """Draw the depth of `draw` through world -> clip `projection` (4, 4) into the bound
     framebuffer (shaders/shadows/shadow.vert); the local lights' shadows draw with it too. Each
     piece (GeomSubset) by its material: a transparent one casts nothing (gbuffer.is_transparent),
-    a cut-out one is alpha-tested against its opacity (through `binder`), the rest are opaque."""
+    a cut-out one is alpha-tested against its opacity (through `binder`), the rest are opaque.
+
+    The binder binds a sampler object (mipmapped, repeating) with each opacity map, on the map's
+    unit; it is unbound before returning, as the G-buffer pass does after its draws: left bound, it
+    overrides the sampling state of whatever texture a later pass puts on that unit (the lighting
+    pass's DFG table, which has no mipmaps, then reads as incomplete: 0, and the multi-scatter
+    compensation 1 + f0 (1 / (scale + bias) - 1) made the direct specular lobe of every dielectric
+    about 400 times too bright whenever a textured cut-out cast a shadow)."""
     gpu_mesh = gpu.meshes.get(draw.mesh_key, draw.mesh)
     if gpu_mesh.count == 0 or abs(float(np.linalg.det(draw.world[:3, :3]))) < 1e-30:
         return
@@ -514,26 +525,33 @@ def draw_depth(gpu: RenderContext, binder: gbuffer.MaterialBinder, frame: FrameD
         assert draw.instances is not None
         batch = gpu.instances.get(draw.instance_key, draw.instances, draw.instance_version)
     skin, skinned = gbuffer.bind_skin(gpu.meshes, draw)
-    for first, count, material in gbuffer.group_ranges(gpu_mesh, draw):
-        if gbuffer.is_transparent(material, draw.mesh):
-            continue
-        defines: dict[str, DefineValue] = {"INSTANCED": instanced, **skinned}
-        bound = None
-        if float(material.opacity_threshold) > 0.0:
-            bound = binder.bind(material, frame, ("opacity",))
-            defines = {**gbuffer.defines(gpu_mesh.has_uvs, False, instanced, bound.layout, True), **defines}
-        program = gpu.shaders.program(VERTEX, FRAGMENT, defines)
-        set_uniform(program, "u_light_projection", projection)
-        set_uniform(program, "u_model", draw.world)
-        if bound is not None:
-            bound.apply_opacity(program)
-        if batch is None:
-            gpu_mesh.vertex_array(gpu.ctx, program, skin=skin).render(moderngl.TRIANGLES, vertices=count, first=first)
-            continue
-        for buffer, n in ((batch.buffer, batch.positive), (batch.mirrored, batch.count - batch.positive)):
-            if buffer is not None and n > 0:
-                vao = gpu_mesh.vertex_array(gpu.ctx, program, buffer)
-                vao.render(moderngl.TRIANGLES, vertices=count, first=first, instances=n)
+    cut_out = False
+    try:
+        for first, count, material in gbuffer.group_ranges(gpu_mesh, draw):
+            if gbuffer.is_transparent(material, draw.mesh):
+                continue
+            defines: dict[str, DefineValue] = {"INSTANCED": instanced, **skinned}
+            bound = None
+            if float(material.opacity_threshold) > 0.0:
+                cut_out = True
+                bound = binder.bind(material, frame, ("opacity",))
+                defines = {**gbuffer.defines(gpu_mesh.has_uvs, False, instanced, bound.layout, True), **defines}
+            program = gpu.shaders.program(VERTEX, FRAGMENT, defines)
+            set_uniform(program, "u_light_projection", projection)
+            set_uniform(program, "u_model", draw.world)
+            if bound is not None:
+                bound.apply_opacity(program)
+            if batch is None:
+                vao = gpu_mesh.vertex_array(gpu.ctx, program, skin=skin)
+                vao.render(moderngl.TRIANGLES, vertices=count, first=first)
+                continue
+            for buffer, n in ((batch.buffer, batch.positive), (batch.mirrored, batch.count - batch.positive)):
+                if buffer is not None and n > 0:
+                    vao = gpu_mesh.vertex_array(gpu.ctx, program, buffer)
+                    vao.render(moderngl.TRIANGLES, vertices=count, first=first, instances=n)
+    finally:
+        if cut_out:  # the materials' sampler objects off their units (see above)
+            gpu.ctx.clear_samplers(0, len(gbuffer.MAPS))
 
 
 def depth_sources() -> list[tuple[str, dict[str, DefineValue]]]:
