@@ -5,7 +5,8 @@ fill the App's :class:`~engine.input.Input`, the player's own keys act, ``App.st
 (hot-reload changes first, then the systems), and the renderer's output is blitted to the window.
 
 Frames are drawn on demand (as Blender's viewport, usdview or Bevy's ``desktop_app`` mode do): once
-nothing has changed for :data:`SETTLE_FRAMES` frames (more while stochastic SSR accumulates) -- no
+nothing has changed for :data:`SETTLE_FRAMES` frames (more while a pass accumulates over frames:
+``Renderer.frames_wanted``, TAA's 16-frame jitter cycle; and stochastic SSR's running mean) -- no
 input, no file handed out by hot reload, no resize -- and no running script animates
 (``Script.animating``; FlyCamera does not), the player waits in glfw for input, and the file watcher
 wakes it (``glfw.post_empty_event``) when a watched file changes, so a save is drawn at once instead
@@ -417,16 +418,18 @@ class Player:
         return timeline.animated and timeline.playing
 
     def _settle_frames(self) -> int:
-        """Frames to draw after a change before waiting: SETTLE_FRAMES, or as many as the camera's
-        temporal accumulation (stochastic SSR) takes to reach its running mean of 1 / alpha frames."""
+        """Frames to draw after a change before waiting: SETTLE_FRAMES, or as many as a pass of the
+        last frame wants for what it accumulates (Renderer.frames_wanted: TAA's jitter cycle), or
+        as the camera's stochastic SSR takes to reach its running mean of 1 / alpha frames."""
         from engine.components.effects import SSR
 
+        wanted = max(SETTLE_FRAMES, self.renderer.frames_wanted())
         world = self.app.world
         camera = world.active_camera
         ssr = world.try_component(camera, SSR) if camera is not None else None
         if ssr is not None and ssr.enabled and ssr.mode == "stochastic" and ssr.temporal and ssr.temporal_alpha > 0:
-            return max(SETTLE_FRAMES, math.ceil(1.0 / ssr.temporal_alpha) + 1)
-        return SETTLE_FRAMES
+            return max(wanted, math.ceil(1.0 / ssr.temporal_alpha) + 1)
+        return wanted
 
     def frame(self) -> None:
         """One frame: window events, the player's keys, the App's frame (hot reload first), then the
@@ -442,9 +445,15 @@ class Player:
         if self.inspector is not None:
             active = self.inspector.wants_frame() or active
             self.inspector.before_step()  # a click picks in the frame it was made on
+        first = not self.frame_times
         self.app.step(dt)
         changed = active or resized or bool(self.app.reloaded)
-        self._settle = self._settle_frames() if changed else self._settle - 1
+        if changed:
+            self._settle = self._settle_frames()
+        elif first:  # the passes of the first frame say what they accumulate: the count includes it
+            self._settle = max(self._settle, self._settle_frames()) - 1
+        else:
+            self._settle -= 1
         for name, seconds in self.app.timings.items():
             self.stage_times.setdefault(name, []).append(seconds)
         for name, ms in self.renderer.timings.items():

@@ -5,6 +5,7 @@ camera exposure is honoured (mode camera); the histogram view draws."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Iterator
 from pathlib import Path
@@ -17,10 +18,11 @@ from render_helpers import add_sun, camera_world, render_world, update_transform
 
 from engine import geometry
 from engine.components import Camera, DirectionalLight, Environment, Lighting, Material, MeshRenderer, Tonemap
-from engine.components.effects import IBL, AutoExposure, Shadows, Sky
+from engine.components.effects import IBL, TAA, AutoExposure, Shadows, Sky
 from engine.render.exposure import HISTOGRAM_BINS, ExposurePass
 from engine.render.renderer import Renderer
 from engine.render.shaders import ShaderLibrary
+from engine.render.taa import TAAPass
 from engine.render.tonemap import exposure_scale
 from engine.scene import load_scene
 from engine.systems.render import RenderSystem
@@ -172,6 +174,28 @@ def test_adaptation_moves_at_most_speed_times_dt_and_cuts_jump(renderer: Rendere
     assert steps[0] == pytest.approx(settings.speed_up * dt, abs=1e-4)
     assert steps[-1] < steps[0] / 10  # eased in near the target
     assert ev == pytest.approx(start, abs=0.1)
+
+
+def test_the_cut_flag_resets_the_adaptation_as_it_drops_the_taa_history(renderer: Renderer) -> None:
+    """FrameData.cut alone decides (a frame with a previous view-projection that is cut resets), as
+    for TAA (FrameData.history)."""
+    world = sunny_scene(SUN, TAA())
+    update_transforms(world)
+    system = RenderSystem(renderer)
+    system.process(world, 0.1)
+    start, _ = state(renderer)
+    world.component(world.entity("/sun"), DirectionalLight).illuminance = SUN / 64.0
+    system.process(world, 0.1)
+    frame = system.last_frame
+    assert frame is not None and not frame.cut and frame.history
+    ev, target = state(renderer)
+    assert ev > target + 1.0, "adapting: far from the target after one frame"
+    assert renderer.find(TAAPass).frames == 2
+    renderer.render(dataclasses.replace(frame, cut=True))
+    assert frame.previous_view_projection is not None
+    ev, target = state(renderer)
+    assert ev == target < start - 1.0
+    assert renderer.find(TAAPass).frames == 1, "TAA started again on the same frame"
 
 
 def camera_stage(tmp_path: Path, authored: dict[str, float], mode: str | None = None) -> Path:

@@ -104,14 +104,15 @@ def drive(scene: Path, *args: str) -> dict[str, float]:
 
 
 def test_on_demand_the_player_waits_until_a_save_wakes_it(tmp_path: Path) -> None:
-    from engine.player import SETTLE_FRAMES
+    from engine.render.taa import JITTER_SAMPLES
 
     scene = write_scene(tmp_path / "cube.usda")
     idle = drive(scene, "on-demand", "edit")
-    assert idle["frames"] == SETTLE_FRAMES  # nothing changed after the first frames: it waited
+    # Nothing changed after the first frames (TAA's jitter cycle, Renderer.frames_wanted): it waited.
+    assert idle["frames"] == JITTER_SAMPLES
     assert idle["waits"] == 2
     assert idle["moved"] and idle["latency"] < 1.0  # the save woke it: drawn at once
-    assert 1 <= idle["frames_for_the_edit"] <= SETTLE_FRAMES + 1  # then it settled and waited again
+    assert 1 <= idle["frames_for_the_edit"] <= JITTER_SAMPLES + 1  # then it settled and waited again
     busy = drive(scene, "continuous", "no-edit")
     assert busy["waits"] == 0 and busy["frames"] == 40
 

@@ -174,6 +174,29 @@ def test_a_still_edge_converges_to_its_coverage(renderer: Renderer) -> None:
     assert np.abs(renderer.read_hdr()[..., 0] - exact)[edge].max() > 0.4
 
 
+def test_every_pixel_of_an_odd_size_is_resolved(gl_ctx: moderngl.Context, shaders: ShaderLibrary) -> None:
+    """The resolve works in 2x2 blocks (taa.BLOCK): at an odd size the last row and column are
+    resolved too. A white quad over the whole view, then half as bright: the history is clipped to
+    the new frame everywhere."""
+    size = (37, 23)
+    r = Renderer(gl_ctx, size, shaders)
+    try:
+        world = camera_world((0, 4, 0), (0, 0, 0), Lighting(ambient=0.0, default_light=False), TAA(),
+                             camera=Camera(vertical_fov=0.5))
+        world.meshes["plane"] = geometry.plane(20.0)
+        world.materials["white"] = Material(diffuse_color=(0, 0, 0), emissive_color=(1, 1, 1))
+        world.spawn("/quad", MeshRenderer("plane", "white"))
+        system = RenderSystem(r)
+        run(system, world, 3)
+        np.testing.assert_allclose(r.read_hdr(), 1.0, atol=1e-3)
+        world.materials["white"] = Material(diffuse_color=(0, 0, 0), emissive_color=(0.5, 0.5, 0.5))
+        run(system, world, 1)
+        assert r.find(taa.TAAPass).frames == 4
+        np.testing.assert_allclose(r.read_hdr(), 0.5, atol=1e-3)
+    finally:
+        r.release()
+
+
 def test_without_jitter_the_edge_stays_aliased(renderer: Renderer) -> None:
     system = RenderSystem(renderer)
     world = edge_world(TAA(jitter=False))

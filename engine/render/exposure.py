@@ -13,10 +13,14 @@ downsample (engine/render/bloom.py) read: no readback, so no stall. What it hold
   ``1 - high_percent`` of the pixels, takes the mean EV100 of the rest as the target (clamped to
   [min_ev, max_ev]) and moves the exposure toward it at ``speed_up`` / ``speed_down`` EV per second
   of ``FrameData.dt`` (exponentially within ``transition`` EV of it; Bevy's adaptation). The first
-  frame, and any frame without a previous view-projection (a camera cut, a resize), take the target
-  at once. The factor is ``2^(Tonemap.exposure - EV100)``: the same calibration as
-  ``exposure_mode = "manual"`` with ``ev100`` = the metered value, so that the mean of the metered
-  part lands at 1/8 before the curve (ACES maps it to about 0.45 in sRGB);
+  frame and every cut (``FrameData.cut``, or no previous frame: ``not FrameData.history``, the test
+  TAA drops its history on -- a camera cut or teleport, another camera, a resize) take the target
+  at once. A sequence render (``speculum render --time START:END``) cuts every frame, so each frame
+  is metered alone: no eye adaptation across the shot, but a frame's exposure is the same whichever
+  process renders it, and alone (docs/pipeline.md). The factor is ``2^(Tonemap.exposure -
+  EV100)``: the same calibration as ``exposure_mode = "manual"`` with ``ev100`` = the metered
+  value, so that the mean of the metered part lands at 1/8 before the curve (ACES maps it to about
+  0.45 in sRGB);
 * ``camera`` and ``manual``: the factor of tonemap.exposure_scale, written by the CPU (four floats,
   only when it changes).
 
@@ -142,7 +146,7 @@ class ExposurePass(Pass):
         histogram.bind_to_storage_buffer(0)
         shader.run(math.ceil(width / GROUP), math.ceil(height / GROUP), 1)
         self.ctx.memory_barrier()
-        reset = self._fresh or frame.previous_view_projection is None
+        reset = self._fresh or not frame.history  # a cut: what TAA drops its history on
         adapt_shader = self.shaders.compute(ADAPT_SHADER, {"HISTOGRAM_BINS": HISTOGRAM_BINS})
         uniforms = {
             "u_min_ev": float(settings.min_ev),

@@ -192,6 +192,13 @@ class Pass:
     def skip(self, frame: FrameData) -> None:
         """Called instead of :meth:`run` when the frame has this pass's effect off."""
 
+    def frames_wanted(self, frame: FrameData) -> int:
+        """Frames this pass wants drawn after `frame` (a frame it ran in) when something changed in
+        it and nothing changes in them, for what it accumulates over frames to converge (TAA: a
+        whole jitter cycle); 0 for a pass that keeps nothing. The player, drawing on demand,
+        draws the most that a pass wants before it waits (Renderer.frames_wanted)."""
+        return 0
+
     def show(self, frame: FrameData, view: str, out: moderngl.Texture) -> None:
         """Write debug view `view` (one of :attr:`views`, canonical name) into `out`, the lit HDR
         target (RGBA16F, full size), whether or not this pass ran this frame; the passes that draw

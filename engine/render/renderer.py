@@ -203,6 +203,8 @@ class Renderer:
         self.gpu.views = views_of(passes)
         #: The passes, in the order a frame runs them.
         self.passes: list[Pass] = [cls(self.gpu) for cls in passes]
+        #: The last frame rendered and the passes that ran in it (frames_wanted).
+        self._last: tuple[FrameData, list[Pass]] | None = None
         for step in self.passes:
             if isinstance(step, ShowViewPass):
                 step.owners = {p.name: p for p in self.passes}
@@ -271,17 +273,28 @@ class Renderer:
     def render(self, frame: FrameData) -> None:
         """Draw one frame; the results stay in the targets until the next render."""
         self.gpu.begin_frame(self.view_of(frame))
+        ran: list[Pass] = []
         for step in self.passes:
             cls = type(step)
             if is_optional_effect(cls) and frame.get(cls.settings) is None:  # type: ignore[arg-type]
                 step.skip(frame)
                 continue
             self.run_pass(step, frame)
+            ran.append(step)
+        self._last = (frame, ran)
         # Release what the World no longer holds.
         if frame.mesh_keys is not None:
             self.gpu.meshes.prune(frame.mesh_keys)
         self.gpu.instances.end_frame()
         self.gpu.textures.prune(frame.textures)
+
+    def frames_wanted(self) -> int:
+        """The most frames that a pass that ran in the last frame wants drawn after it, when it was
+        a change (:meth:`Pass.frames_wanted`); 0 before the first frame."""
+        if self._last is None:
+            return 0
+        frame, ran = self._last
+        return max((step.frames_wanted(frame) for step in ran), default=0)
 
     def run_pass(self, step: Pass, frame: FrameData) -> None:
         """Run one pass of this frame (timed with profile on), then make the targets it allocates

@@ -5,9 +5,10 @@ it in ``FrameData.jitter``; the G-buffer, the sky and the transparent pass move 
 the shadow maps do not), and shaders/taa/resolve.comp blends the frame into the previous frames'
 resolve, reprojected by the G-buffer's motion vectors (``gbuffer.MOTION``) and clipped to this
 frame's neighbourhood (the shader cites Karis 2014, Salvi 2016, Pettineo/Jimenez 2016 for the
-Catmull-Rom reprojection). The resolve is written back into the lit HDR target (shaders/taa/copy.comp),
-so the history pass (SSR's next-frame input), the debug views, exposure, tone mapping and the linear
-outputs (.exr/.npy) all see the resolved image.
+Catmull-Rom reprojection). The resolve is copied back into the lit HDR target (a framebuffer blit:
+the resolve reads a neighbourhood of that target, so it cannot write it in place), so the history
+pass (SSR's next-frame input), the debug views, exposure, tone mapping and the linear outputs
+(.exr/.npy) all see the resolved image.
 
 The jitter sequence: the first :data:`JITTER_SAMPLES` points of the Halton (2, 3) sequence
 (indices 0..15), rotated by half a pixel on the torus (Cranley-Patterson rotation: ``frac(h +
@@ -29,6 +30,11 @@ exponential blend. The history is dropped -- the next frame starts again from it
 when TAA was off the frame before, and while a raw debug view is shown (raw views are shown as
 stored: neither jittered nor resolved).
 
+Cost, at 1280x720 on llvmpipe (2 cores; docs/benchmarks.md): the resolve reads the history with the
+5-tap Catmull-Rom (Jimenez 2016) instead of Pettineo's 9 taps, resolves 2x2 pixels an invocation
+from their 4x4 neighbourhood (:data:`BLOCK`), and the copies are framebuffer blits (0.6 ms) instead
+of a compute pass (12 ms): the pass went from 59 ms to 36 in one interleaved run.
+
 How close 16 samples get to the exact coverage of an edge depends on the edge: the worst pixel
 along a straight edge is off by the 16 points' discrepancy for that direction, from about 0.06 at
 some angles to 0.19 at others for these points (tests/test_taa.py; a 16-point set cannot do much
@@ -49,7 +55,8 @@ JITTER_SAMPLES = 16
 #: RGBA16F ping-pong pair: the resolve of the previous frame and this one's.
 HISTORY = ("taa.history0", "taa.history1")
 RESOLVE_SHADER = "taa/resolve.comp"
-COPY_SHADER = "taa/copy.comp"
+#: Pixels along each edge of the square block that one invocation of the resolve resolves.
+BLOCK = 2
 #: Motion (pixels per frame) under which the clipping box widens to the neighbourhood's min and
 #: max (resolve.comp): one pixel, the size of the jitter's own movement.
 STILL_PIXELS = 1.0
@@ -92,9 +99,18 @@ class TAAPass(Pass):
         #: Which of HISTORY holds the last resolve, and the targets' generation it was made at.
         self._current = 0
         self._generation = -1
+        #: Framebuffers of HDR and HISTORY to copy from (of the targets' current generation).
+        self._framebuffers: dict[str, moderngl.Framebuffer] = {}
 
     def skip(self, frame: FrameData) -> None:
         self.frames = 0
+
+    def frames_wanted(self, frame: FrameData) -> int:
+        """A whole jitter cycle after a change: a still is then the mean of its JITTER_SAMPLES
+        samples (after a cut, the running mean's exact average; else the blend with what came
+        before has had a cycle of still frames); 0 when the frame is not jittered or not resolved."""
+        settings = self.settings_of(frame)
+        return JITTER_SAMPLES if settings.jitter and not self.gpu.view.raw else 0
 
     def run(self, frame: FrameData) -> None:
         settings = self.settings_of(frame)
@@ -104,23 +120,42 @@ class TAAPass(Pass):
             return
         if not frame.history or t.generation != self._generation:
             self.frames = 0
-        previous, following = t[HISTORY[self._current]], t[HISTORY[1 - self._current]]
-        copy = self.shaders.compute(COPY_SHADER)
+        if t.generation != self._generation:
+            self._release_framebuffers()
+        previous, following = HISTORY[self._current], HISTORY[1 - self._current]
         if self.frames == 0:  # this frame alone, untouched: kept as the history
-            self.gpu.dispatch(copy, t.size, textures=[("u_source", t[lighting.HDR])],
-                              images=[(following, False, True, 0)])
+            self.ctx.copy_framebuffer(self._framebuffer(following), self._framebuffer(lighting.HDR))
         else:
-            previous.filter = (moderngl.LINEAR, moderngl.LINEAR)  # reprojected between texels
+            t[previous].filter = (moderngl.LINEAR, moderngl.LINEAR)  # reprojected between texels
+            width, height = t.size
             self.gpu.dispatch(
-                self.shaders.compute(RESOLVE_SHADER, {"STILL_PIXELS": STILL_PIXELS}), t.size,
-                textures=[("u_current", t[lighting.HDR]), ("u_history", previous), ("u_motion", t[gbuffer.MOTION]),
+                self.shaders.compute(RESOLVE_SHADER, {"STILL_PIXELS": STILL_PIXELS}),
+                ((width + BLOCK - 1) // BLOCK, (height + BLOCK - 1) // BLOCK),
+                textures=[("u_current", t[lighting.HDR]), ("u_history", t[previous]), ("u_motion", t[gbuffer.MOTION]),
                           ("u_depth", t[gbuffer.DEPTH])],
-                images=[(following, False, True, 0)],
+                images=[(t[following], False, True, 0)],
                 uniforms={"u_alpha": blend_weight(settings.feedback, self.frames),
                           "u_gamma": float(settings.variance_gamma)},
             )
-            self.gpu.dispatch(copy, t.size, textures=[("u_source", following)],
-                              images=[(t[lighting.HDR], False, True, 0)])
+            self.ctx.copy_framebuffer(self._framebuffer(lighting.HDR), self._framebuffer(following))
         self._current = 1 - self._current
         self._generation = t.generation
         self.frames += 1
+
+    def _framebuffer(self, name: str) -> moderngl.Framebuffer:
+        """A framebuffer of target `name` alone, to copy it to or from (glBlitFramebuffer between
+        two RGBA16F targets of one size: a plain copy of the texels in the driver, 0.6 ms against
+        12 ms for a compute pass at 1280x720 on llvmpipe; a copy into a texture would be
+        glCopyTexImage2D, which moderngl calls with an unsized format: RGBA8, clamped)."""
+        fbo = self._framebuffers.get(name)
+        if fbo is None:
+            fbo = self._framebuffers[name] = self.ctx.framebuffer(color_attachments=[self.targets[name]])
+        return fbo
+
+    def _release_framebuffers(self) -> None:
+        for fbo in self._framebuffers.values():
+            fbo.release()
+        self._framebuffers = {}
+
+    def release(self) -> None:
+        self._release_framebuffers()
