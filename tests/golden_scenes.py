@@ -88,14 +88,20 @@ MCUSD = USD_WG / "McUsd" / "McUsd.usda"
 
 def _over(asset: Path, text: str) -> World:
     """A World loaded from a layer that sublayers `asset` and adds `text` (written to a temporary
-    folder, removed once loaded)."""
+    folder, removed once loaded). The layer repeats the asset's metersPerUnit and upAxis: USD reads
+    them from the root layer alone, so without them McUsd (0.01) would load 100 times too large."""
     import tempfile
+
+    from pxr import Usd, UsdGeom
 
     from engine.scene.load import load_scene
 
+    stage = Usd.Stage.Open(str(asset), Usd.Stage.LoadNone)
+    meters, up = UsdGeom.GetStageMetersPerUnit(stage), UsdGeom.GetStageUpAxis(stage)
+    del stage
     with tempfile.TemporaryDirectory() as folder:
         layer = Path(folder) / "golden.usda"
-        header = f'#usda 1.0\n(\n    subLayers = [@{asset}@]\n    metersPerUnit = 1\n    upAxis = "Y"\n)\n'
+        header = f'#usda 1.0\n(\n    subLayers = [@{asset}@]\n    metersPerUnit = {meters}\n    upAxis = "{up}"\n)\n'
         layer.write_text(header + text)
         world = World(asset.stem)
         load_scene(layer, world)
