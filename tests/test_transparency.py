@@ -159,6 +159,18 @@ def test_glass_shows_the_frame_behind_through_fresnel(renderer: Renderer) -> Non
     assert len(drawn) == 1 and drawn[0].material.transmission == 1.0
 
 
+def test_glass_shows_radiance_above_1_unclamped(renderer: Renderer) -> None:
+    """The copy of the frame that glass refracts keeps half floats: a wall of radiance 10 behind
+    clear glass shows 10 * 0.96, not a value clamped to 1 (an 8-bit copy would)."""
+    w = dark()
+    pane(w, "wall", glow((10.0, 4.0, 2.0)), z=-1.0)
+    pane(w, "glass", Material(diffuse_color=(1.0, 1.0, 1.0), roughness=0.0, transmission=1.0, ior=1.5), z=1.0,
+         size=1.0)
+    render_world(renderer, w)
+    np.testing.assert_allclose(centre(renderer), np.broadcast_to(np.array([10.0, 4.0, 2.0]) * 0.96, (16, 3)),
+                               rtol=5e-3)
+
+
 # -- the G-buffer's new layers -------------------------------------------------------------------
 
 

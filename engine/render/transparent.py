@@ -82,6 +82,7 @@ class TransparentPass(Pass):
         self._fbo: moderngl.Framebuffer | None = None
         self._oit: tuple[moderngl.Texture, moderngl.Texture, moderngl.Framebuffer] | None = None
         self._background: moderngl.Texture | None = None
+        self._background_fbo: moderngl.Framebuffer | None = None
         self._generation = -1
         #: Pieces drawn last frame, in the order drawn (for tests).
         self.drawn: list[Piece] = []
@@ -136,7 +137,10 @@ class TransparentPass(Pass):
                               self._hdr_fbo(), blend=(moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA))
         if glass:
             assert self._background is not None
-            self.ctx.copy_framebuffer(self._background, self._hdr_fbo())
+            # A blit between framebuffers keeps the half floats (copy_framebuffer into a texture
+            # is glCopyTexImage2D with an unsized RGBA format, which stores 8 bits: HDR clamped).
+            assert self._background_fbo is not None
+            self.ctx.copy_framebuffer(self._background_fbo, self._hdr_fbo())
             self._background.build_mipmaps()
             levels = 1 + int(math.floor(math.log2(max(self.targets.size))))
             uniforms["u_background_lods"] = float(levels - 1)
@@ -241,6 +245,7 @@ class TransparentPass(Pass):
         self._background = self.ctx.texture(t.size, 4, dtype="f2")
         self._background.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
         self._background.repeat_x = self._background.repeat_y = False
+        self._background_fbo = self.ctx.framebuffer(color_attachments=[self._background])
         self._generation = t.generation
 
     def _release(self) -> None:
@@ -251,6 +256,9 @@ class TransparentPass(Pass):
             for obj in self._oit:
                 obj.release()
             self._oit = None
+        if self._background_fbo is not None:
+            self._background_fbo.release()
+            self._background_fbo = None
         if self._background is not None:
             self._background.release()
             self._background = None
