@@ -205,17 +205,21 @@ def main(argv: list[str] | None = None) -> int:
     color, _depth = offscreen.render(scene)  # warm-up: uploads
     offscreen.render(scene)
 
-    from engine.components.effects import SSAO, SSR, Shadows
+    from engine.components.effects import SSAO, SSR, TAA, Bloom, Shadows
 
     camera = world.active_camera
     assert camera is not None
+    on = {Shadows: True, SSAO: True, SSR: True, TAA: True, Bloom: True}
     ways: dict[str, tuple[dict[type, bool], bool]] = {
-        "Speculum, every default effect: shadows (atlas redrawn), SSAO, SSR, IBL, sky":
-            ({Shadows: True, SSAO: True, SSR: True}, False),
-        "Speculum, the same, shadow atlas kept (a still scene)": ({Shadows: True, SSAO: True, SSR: True}, True),
-        "Speculum, SSAO and SSR off: shadows (atlas redrawn), IBL, sky":
-            ({Shadows: True, SSAO: False, SSR: False}, False),
-        "Speculum, shadows, SSAO and SSR off: IBL, sky": ({Shadows: False, SSAO: False, SSR: False}, False),
+        "Speculum, every default effect: shadows (atlas redrawn), SSAO, SSR, TAA, auto exposure, bloom, IBL, sky":
+            (on, False),
+        "Speculum, the same, shadow atlas kept (a still scene)": (on, True),
+        "Speculum, SSAO and SSR off: shadows (atlas redrawn), TAA, auto exposure, bloom, IBL, sky":
+            ({**on, SSAO: False, SSR: False}, False),
+        "Speculum, SSAO, SSR, TAA and bloom off: shadows (atlas redrawn), auto exposure, IBL, sky":
+            ({**on, SSAO: False, SSR: False, TAA: False, Bloom: False}, False),
+        "Speculum, shadows, SSAO, SSR, TAA and bloom off: auto exposure, IBL, sky":
+            ({Shadows: False, SSAO: False, SSR: False, TAA: False, Bloom: False}, False),
     }
 
     def use(enabled: dict[type, bool], cached: bool) -> None:

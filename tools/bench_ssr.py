@@ -65,6 +65,13 @@ def main(argv: list[str] | None = None) -> int:
     flush(world.transforms)
     camera = world.active_camera
     assert camera is not None, "the scene has no camera"
+    # The SSR configurations are compared pixel by pixel: without TAA's jitter (each frame samples
+    # the pixels elsewhere) and bloom (light spread from elsewhere).
+    from engine.components.effects import TAA, Bloom
+
+    for effect in (TAA, Bloom):
+        if world.try_component(camera, effect) is not None:
+            world.remove_component(camera, effect)
     if args.roughness_offset:
         world.add_component(camera, MaterialOverride(roughness_offset=args.roughness_offset))
     renderer = Renderer(ctx, (width, height))
@@ -110,7 +117,9 @@ def main(argv: list[str] | None = None) -> int:
     rows: list[tuple[str, dict[str, Any], float]] = []
 
     def reach(stride: float, **fields: Any) -> SSR:
-        """Settings of `stride` whose max_steps reach --reach pixels (so all strides see as far)."""
+        """Settings of `stride` whose max_steps reach --reach pixels (so all strides see as far), with
+        the DDA at full resolution and the same stride on glossy surfaces: the tracer's sampling alone."""
+        fields = {"tracer": "dda", "half_res": False, "glossy_stride": 1.0, **fields}
         return replace(base, stride=stride, max_steps=max(1, math.ceil(args.reach / stride)), **fields)
 
     strides = [
@@ -122,6 +131,8 @@ def main(argv: list[str] | None = None) -> int:
         ("stride 4, 4 refinement steps, jitter", reach(4.0, refine_steps=4, jitter=1.0)),
         ("stride 32, no refinement, no jitter", reach(32.0, refine_steps=0, jitter=0.0)),
         ("stride 32, 4 refinement steps, jitter", reach(32.0, refine_steps=4, jitter=1.0)),
+        ("default settings (hiz, half resolution, stride 8, glossy stride x4, 48 iterations)", replace(base)),
+        ("default, full resolution", replace(base, half_res=False)),
     ]
     if args.only != "glossy":
         stride_ref = run(strides[0][1], args.rounds)

@@ -659,6 +659,15 @@ class SSR(Effect):
     )
     stride: float = setting(8.0, "Pixels between two depth tests along the ray's major screen axis.",
                             unit="px", ge=1, le=64)
+    glossy_stride: float = setting(
+        4.0,
+        "Stride multiplier at max_roughness (1 at roughness 0, linear between), with the iterations "
+        "divided by it: a glossy surface reads a wide cone of the history, so its ray keeps its "
+        "reach in fewer, longer steps.",
+        unit="factor",
+        ge=1,
+        le=16,
+    )
     max_steps: int = setting(
         48,
         "Most iterations per ray (before refinement): the dda tracer's reach is max_steps * stride "

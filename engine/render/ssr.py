@@ -24,6 +24,10 @@ find a crossing, so the hits are the DDA's in fewer iterations across open space
 leaving a surface at a grazing angle the pyramid's cells always held the surface below the ray:
 it fell back to one pixel every other iteration and lost to the strided DDA (issue 19).
 
+A glossy surface's ray is marched with a longer stride, ``glossy_stride`` times at
+``max_roughness`` (linearly from 1 at roughness 0), in proportionally fewer iterations: its
+reflection reads a wide cone of the history, and the refinement keeps the hits.
+
 With ``half_res`` (the default) the trace casts one ray per 2 x 2 block of pixels, from its
 bottom-left pixel, into a texture of this pass with the traced pixels' view normal and depth
 beside it; shaders/ssr/upsample.comp then resolves every pixel from its four nearest rays, weighted
@@ -170,6 +174,7 @@ class SSRPass(Pass):
             "u_near": float(frame.near),
             "u_frame": self.frame_index,
             "u_stride": float(settings.stride),
+            "u_glossy_stride": float(settings.glossy_stride),
             "u_max_distance": float(settings.max_distance),
             "u_thickness": float(settings.thickness),
             "u_jitter": float(settings.jitter),

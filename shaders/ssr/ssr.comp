@@ -57,6 +57,7 @@ uniform vec2 u_depth_params;             // (P[2][2], P[2][3]): view depth = y /
 uniform float u_near;                    // near plane, metres
 uniform int u_frame;                     // frame counter, for the jitter
 uniform float u_stride;                  // pixels
+uniform float u_glossy_stride;           // stride multiplier at u_max_roughness
 uniform float u_max_distance;            // metres
 uniform float u_thickness;               // metres
 uniform float u_jitter;                  // fraction of a stride
@@ -70,6 +71,13 @@ uniform float u_history_lods;            // mip levels of the history - 1
 uniform sampler2D u_hiz;                 // min-depth pyramid (hiz.comp), depth buffer values
 uniform int u_hiz_levels;                // its mip levels
 #endif
+
+// This pixel's march: the stride, and the most iterations (MAX_STEPS at roughness 0). A rougher
+// surface reads a wider cone of the history, so its ray is marched with a longer stride and
+// proportionally fewer iterations (the same reach): u_glossy_stride times at u_max_roughness,
+// linearly between. The refinement and the pixel-by-pixel march near a surface keep the hits.
+float g_stride;
+int g_steps;
 
 // Positive view depth (metres) of the depth buffer at `p`; "infinitely far" where nothing was drawn,
 // so that no ray is ever behind the sky.
@@ -140,7 +148,7 @@ bool finish(float s_prev, float s, int i, vec2 p0, vec2 dp, float q0, float dq, 
         }
     }
     float travelled = length(view_position(hit, size) - origin);
-    progress = max(float(i + 1) / float(MAX_STEPS), travelled / u_max_distance);
+    progress = max(float(i + 1) / float(g_steps), travelled / u_max_distance);
     return true;
 }
 
@@ -191,11 +199,11 @@ bool trace(vec3 origin, vec3 dir, float jitter, ivec2 size, out ivec2 hit, out f
     int k = 1;          // the next skip tries 2^k steps
     int wait = 0;       // plain steps before the next try
 #endif
-    for (int iteration = 0; iteration < MAX_STEPS; ++iteration) {
+    for (int iteration = 0; iteration < g_steps; ++iteration) {
 #if TRACER == TRACER_HIZ
         if (wait == 0) {
             int n = 1 << k;
-            float s_end = max(u_stride * (float(i + n - 1) + jitter), 1.0);
+            float s_end = max(g_stride * (float(i + n - 1) + jitter), 1.0);
             vec2 a = p0 + dp * (s_prev + 1.0);   // the first pixel a step or the pixel march can test
             vec2 b = p0 + dp * s_end;
             bool skipped = false;
@@ -233,7 +241,7 @@ bool trace(vec3 origin, vec3 dir, float jitter, ivec2 size, out ivec2 hit, out f
         }
         wait = max(wait - 1, 0);
 #endif
-        float s = max(u_stride * (float(i) + jitter), 1.0);
+        float s = max(g_stride * (float(i) + jitter), 1.0);
         if (s > major) {
             break;
         }
@@ -349,6 +357,9 @@ void main() {
         // Start a hair above the surface so that the depth buffer's rounding does not hit itself.
         vec3 origin = P + N * (1e-3 * -P.z);
         float jitter = u_jitter * ign(vec2(pixel), u_frame);
+        float coarse = 1.0 + (u_glossy_stride - 1.0) * clamp(roughness / max(u_max_roughness, 1e-4), 0.0, 1.0);
+        g_stride = u_stride * coarse;
+        g_steps = max(1, int(ceil(float(MAX_STEPS) / coarse)));
         float rough = roughness_fade(roughness);
         // GGX alpha as the lighting pass computes it (common/brdf.glsl: clamped, squared).
         float pr = clamp(roughness, 0.045, 1.0);
