@@ -6,7 +6,7 @@ fill the App's :class:`~engine.input.Input`, the player's own keys act, ``App.st
 
 Frames are drawn on demand (as Blender's viewport, usdview or Bevy's ``desktop_app`` mode do): once
 nothing has changed for :data:`SETTLE_FRAMES` frames (more while a pass accumulates over frames:
-``Renderer.frames_wanted``, TAA's 16-frame jitter cycle; and stochastic SSR's running mean) -- no
+``Renderer.frames_wanted``: TAA's 16-frame jitter cycle, stochastic SSR's running mean, SSR reuse) -- no
 input, no file handed out by hot reload, no resize -- and no running script animates
 (``Script.animating``; FlyCamera does not), the player waits in glfw for input, and the file watcher
 wakes it (``glfw.post_empty_event``) when a watched file changes, so a save is drawn at once instead
@@ -25,7 +25,6 @@ exit a summary of frame times is logged.
 from __future__ import annotations
 
 import logging
-import math
 import statistics
 import threading
 import time
@@ -419,17 +418,9 @@ class Player:
 
     def _settle_frames(self) -> int:
         """Frames to draw after a change before waiting: SETTLE_FRAMES, or as many as a pass of the
-        last frame wants for what it accumulates (Renderer.frames_wanted: TAA's jitter cycle), or
-        as the camera's stochastic SSR takes to reach its running mean of 1 / alpha frames."""
-        from engine.components.effects import SSR
-
-        wanted = max(SETTLE_FRAMES, self.renderer.frames_wanted())
-        world = self.app.world
-        camera = world.active_camera
-        ssr = world.try_component(camera, SSR) if camera is not None else None
-        if ssr is not None and ssr.enabled and ssr.mode == "stochastic" and ssr.temporal and ssr.temporal_alpha > 0:
-            return max(wanted, math.ceil(1.0 / ssr.temporal_alpha) + 1)
-        return wanted
+        last frame wants for what it accumulates (Renderer.frames_wanted: TAA's jitter cycle, the
+        stochastic SSR's running mean of 1 / alpha frames, SSR reuse's four phases)."""
+        return max(SETTLE_FRAMES, self.renderer.frames_wanted())
 
     def frame(self) -> None:
         """One frame: window events, the player's keys, the App's frame (hot reload first), then the

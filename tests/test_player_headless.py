@@ -55,9 +55,14 @@ def idle(player: Player) -> int:
 
 def test_on_demand_with_taa_the_player_draws_a_jitter_cycle_after_each_change(tmp_path: Path) -> None:
     """TAA's running mean wants JITTER_SAMPLES still frames (Renderer.frames_wanted): drawn after
-    the first frame and after any input, then the player waits; without TAA, SETTLE_FRAMES."""
+    the first frame and after any input, then the player waits; without TAA, SSR's reuse wants its
+    four phases and one frame more; without either, SETTLE_FRAMES."""
+    from engine.render.ssr import REUSE_PHASES
+
     scene = write_scene(tmp_path / "cube.usda")
-    for overrides, frames in (([], JITTER_SAMPLES), (["taa.enabled=false"], SETTLE_FRAMES)):
+    cases = (([], JITTER_SAMPLES), (["taa.enabled=false"], len(REUSE_PHASES) + 1),
+             (["taa.enabled=false", "ssr.reuse=false"], SETTLE_FRAMES))
+    for overrides, frames in cases:
         player = Player(PlayOptions(scene=scene, size=(32, 24), overrides=overrides),
                         window=HeadlessWindow((32, 24), Input()))
         try:
@@ -76,7 +81,8 @@ def test_on_demand_with_taa_the_player_draws_a_jitter_cycle_after_each_change(tm
 
 def test_on_demand_the_player_lets_a_temporal_accumulation_converge(tmp_path: Path) -> None:
     scene = write_scene(tmp_path / "cube.usda")
-    overrides = ["ssr.mode=stochastic", "ssr.temporal_alpha=0.25", "taa.enabled=false"]  # SSR's count alone
+    # SSR's running mean alone (no TAA, no reuse)
+    overrides = ["ssr.mode=stochastic", "ssr.temporal_alpha=0.25", "taa.enabled=false", "ssr.reuse=false"]
     options = PlayOptions(scene=scene, size=(32, 24), overrides=overrides)
     player = Player(options, window=HeadlessWindow((32, 24), Input()))
     try:

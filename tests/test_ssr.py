@@ -682,3 +682,54 @@ def test_a_moving_object_is_reflected_where_it_was_in_the_history(renderer: Rend
     buffer = read_ssr(renderer)
     assert (buffer[newly_red, 3] > 0.5).all()
     np.testing.assert_allclose(buffer[newly_red, :3], np.broadcast_to(RED, (int(newly_red.sum()), 3)), rtol=0.05)
+
+
+def test_reuse_traces_a_quarter_and_keeps_the_half_resolution_image(renderer: Renderer) -> None:
+    # With reuse each frame traces one pixel of every 2 x 2 block of the half-resolution grid and
+    # takes the others from the previous frame where their surface was. On a still view, after the
+    # four phases, the reflection is the one the whole grid traced each frame gives. While the
+    # camera moves (here 1.4 degrees of turn a frame at the boxes, beyond what a mirror's
+    # reflection may be reused over), only this frame's quarter of the rays resolves it: the
+    # outline within 4 px (a traced ray per 4 x 4 pixels), the colours within 5 %, and no ghost
+    # of the previous frames' reflection.
+    buffers = {}
+    for reuse in (False, True):
+        system = RenderSystem(renderer)
+        world = mirror_scene((0.3, 1.5, 5.0), SSR(half_res=True, reuse=reuse, fade_edge=0.0, max_steps=128))
+        for _ in range(7):
+            system.process(world, 0.0)
+        buffers[reuse] = read_ssr(renderer)
+    whole, reused = (buffers[k][..., 3] > 0.5 for k in (False, True))
+    assert whole.sum() > 300
+    assert (whole != reused).sum() <= 0.02 * whole.sum(), np.argwhere(whole != reused)[:5].tolist()
+    both = whole & reused
+    np.testing.assert_allclose(buffers[True][both, :3], buffers[False][both, :3], rtol=0.05, atol=0.02)
+    assert renderer.find(ssr.SSRPass).reuse_frames == 5  # frames 3 to 7 reused (1: no history; 2: whole)
+
+    world = mirror_scene((-0.3, 1.4, 5.0), SSR(half_res=True, reuse=True, fade_edge=0.0, max_steps=128))
+    system = RenderSystem(renderer)
+    camera = world.entity("/camera")
+    assert camera is not None
+    for step in range(6):
+        eye = (-0.3 + 0.12 * step, 1.4 + 0.02 * step, 5.0)
+        t = world.component(camera, Transform)
+        t.translation = eye
+        t.rotation = look_at(eye, (0, 0.4, 0))
+        update_transforms(world)
+        system.process(world, 0.0)
+    frame = system.last_frame
+    assert frame is not None
+    which, _, _ = expected_reflection(frame.view_projection, frame.camera_position)
+    buffer = read_ssr(renderer)
+    got = buffer[..., 3] > 0.5
+    expected = which >= 0
+    boxes = renderer.read_gbuffer()["rt1"][..., 3] < 0.5
+    allowed = grow(expected, 4, diagonal=True)
+    assert not (got & ~allowed).any(), np.argwhere(got & ~allowed)[:5].tolist()
+    assert not (~got & shrink(expected, 4)).any(), np.argwhere(~got & shrink(expected, 4))[:5].tolist()
+    assert (buffer[~allowed & ~boxes, 3] == 0).all()
+    hdr = renderer.read_hdr()
+    for i, (_lo, _hi, radiance) in enumerate(BOXES):
+        inner = shrink(which == i, 4)
+        assert inner.sum() > 30
+        np.testing.assert_allclose(hdr[inner], np.broadcast_to(radiance, hdr[inner].shape), rtol=0.05)

@@ -131,7 +131,8 @@ def main(argv: list[str] | None = None) -> int:
         ("stride 4, 4 refinement steps, jitter", reach(4.0, refine_steps=4, jitter=1.0)),
         ("stride 32, no refinement, no jitter", reach(32.0, refine_steps=0, jitter=0.0)),
         ("stride 32, 4 refinement steps, jitter", reach(32.0, refine_steps=4, jitter=1.0)),
-        ("default settings (hiz, half resolution, stride 8, glossy stride x4, 48 iterations)", replace(base)),
+        ("default settings (hiz, half resolution with reuse, stride 8, glossy stride x4, 48 iterations)",
+         replace(base)),
         ("default, full resolution", replace(base, half_res=False)),
     ]
     if args.only != "glossy":

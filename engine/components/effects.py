@@ -657,6 +657,12 @@ class SSR(Effect):
         "from its four nearest rays with depth- and normal-aware weights (after Stachowiak 2015).",
         define="HALF_RES",
     )
+    reuse: bool = setting(
+        True,
+        "With half_res: trace a quarter of the half-resolution rays each frame (one pixel of every "
+        "2 x 2 block of them, in turn) and reuse the others from the previous frame where their "
+        "surface was (by the motion vectors, checked by depth). A cut traces them all.",
+    )
     stride: float = setting(8.0, "Pixels between two depth tests along the ray's major screen axis.",
                             unit="px", ge=1, le=64)
     glossy_stride: float = setting(

@@ -34,6 +34,14 @@ beside it; shaders/ssr/upsample.comp then resolves every pixel from its four nea
 by how well their surfaces agree with its own (Stachowiak 2015's resolve, with joint bilateral
 weights).
 
+With ``reuse`` (the default, with ``half_res``) a frame traces one pixel of every 2 x 2 block of
+that half-resolution grid, the four in turn, after shaders/ssr/reuse.comp filled the grid from the
+previous frame's where each surface was (by the motion vectors; the same surface by depth, seen
+from a direction that turned by less than :data:`REUSE_MAX_TURN`, widened with roughness, since a
+reflection moves with the eye); the rest is marked unknown, and the resolve leaves it out. A still
+view so has every ray traced again every four frames; while the camera turns faster than that
+allows, a mirror's reflection is resolved from the quarter traced this frame.
+
 Without history (first frame, resize, camera cut: ``FrameData.history`` false, or
 the history pass kept nothing last frame) the buffer is 0 and the environment alone lights the
 specular term. Settings: engine.components.effects.SSR; the pass runs while SSR is on.
@@ -50,6 +58,8 @@ the lit frame after the history pass kept it.
 """
 
 from __future__ import annotations
+
+import math
 
 import moderngl
 import numpy as np
@@ -73,6 +83,19 @@ TEMPORAL_SHADER = "ssr/temporal.comp"
 VIEW_SHADER = "ssr/view.comp"
 HIZ_SHADER = "ssr/hiz.comp"
 UPSAMPLE_SHADER = "ssr/upsample.comp"
+REUSE_SHADER = "ssr/reuse.comp"
+#: Which pixel of each 2 x 2 block of the half-resolution grid is traced, frame after frame (SSR.reuse).
+REUSE_PHASES = ((0, 0), (1, 1), (1, 0), (0, 1))
+#: How far (radians) the direction from a surface to the eye may turn between frames for its last
+#: reflection to be reused at roughness 0 (reuse.comp widens it with roughness): 0.25 degrees.
+REUSE_MAX_TURN = math.radians(0.25)
+
+
+def previous_eye(view_projection: np.ndarray) -> np.ndarray:
+    """(3,) world position of the eye of a perspective world-to-clip matrix: the point whose clip
+    x, y and w are all 0."""
+    rows = view_projection[[0, 1, 3]]
+    return np.linalg.solve(rows[:, :3], -rows[:, 3])
 #: Plane distance (fraction of the view depth) at which a traced neighbour weighs e^-1 in the
 #: half-resolution resolve: SSAO's blur_depth default, which keeps AO from leaking across edges.
 UPSAMPLE_DEPTH_TOLERANCE = 0.05
@@ -118,7 +141,7 @@ class SSRPass(Pass):
         Input(HISTORY, optional=True, previous=True),
     )
     writes = (Target(REFLECTION, 4, "f2"), Target(RAW, 4, "f2"), *(Target(name, 4, "f2") for name in ACCUMULATED))
-    own_bytes_per_pixel = 4 * 4 / 3 + 2 * 8 / 4  # the hiz tracer's R32F pyramid; the half-res trace
+    own_bytes_per_pixel = 4 * 4 / 3 + 4 * 8 / 4  # the hiz tracer's R32F pyramid; the half-res grids
     views = (
         View("ssr", sky=True, history=True, doc="reflected radiance times confidence, shaded (black without SSR)"),
         View("ssr-confidence", raw=True, sky=True, history=True, aliases=("ssr_confidence",),
@@ -136,11 +159,31 @@ class SSRPass(Pass):
         self._generation = -1
         #: The min-depth pyramid of the hiz tracer (R32F with mips), made at first use and resize.
         self._hiz: moderngl.Texture | None = None
-        #: The half-resolution trace and its pixels' geometry (RGBA16F), made at first use and resize.
+        #: The half-resolution trace and its pixels' geometry (RGBA16F), two of each (this frame's
+        #: and the previous one's, for SSR.reuse), made at first use and resize.
         self._half: tuple[moderngl.Texture, ...] = ()
+        self._half_current = 0
+        self._half_generation = -1
+        #: Whether the previous frame's half-resolution trace holds a trace to reuse.
+        self._half_valid = False
+        #: Frames traced with reuse since its grid was last traced whole (the phase).
+        self.reuse_frames = 0
+
+    def frames_wanted(self, frame: FrameData) -> int:
+        """After a change: the stochastic accumulation's running mean of 1 / temporal_alpha frames,
+        or, with reuse, the four frames in which every ray of the half-resolution grid is traced
+        again (one more for the lit history that the first of them reads)."""
+        settings = self.settings_of(frame)
+        wanted = 0
+        if temporal(settings) and settings.temporal_alpha > 0:
+            wanted = math.ceil(1.0 / settings.temporal_alpha) + 1
+        if settings.half_res and settings.reuse:
+            wanted = max(wanted, len(REUSE_PHASES) + 1)
+        return wanted
 
     def skip(self, frame: FrameData) -> None:
         self.accumulated_frames = 0
+        self._half_valid = False
 
     def run(self, frame: FrameData) -> None:
         settings = self.settings_of(frame)
@@ -190,10 +233,21 @@ class SSRPass(Pass):
         scale = 2 if settings.half_res else 1
         uniforms.update({"u_scale": scale, "u_offset": (0, 0)})
         images = [(output, False, True, 0)]
+        uniforms.update({"u_store_scale": 1, "u_store_offset": (0, 0)})
+        launch = grid
         if settings.half_res:
-            traced, geometry = self._half_textures(grid)
+            traced, geometry, previous, previous_geometry = self._half_textures(grid)
             images = [(traced, False, True, 0), (geometry, False, True, 0)]
-        self.gpu.dispatch(shader, grid, textures=textures, images=images, uniforms=uniforms)
+            if settings.reuse and has_history and self._half_valid:
+                self._reuse(frame, (previous, previous_geometry), (traced, geometry))
+                phase = REUSE_PHASES[self.reuse_frames % len(REUSE_PHASES)]
+                uniforms.update({"u_store_scale": 2, "u_store_offset": phase})
+                launch = ((grid[0] + 1 - phase[0]) // 2, (grid[1] + 1 - phase[1]) // 2)
+                self.reuse_frames += 1
+            else:
+                self.reuse_frames = 0
+            self._half_valid = has_history
+        self.gpu.dispatch(shader, launch, textures=textures, images=images, uniforms=uniforms)
         if settings.half_res:
             self.gpu.dispatch(
                 self.shaders.compute(UPSAMPLE_SHADER), t.size,
@@ -216,20 +270,59 @@ class SSRPass(Pass):
                 },
             )
         self.frame_index += 1
+        if settings.half_res:
+            self._half_current = 1 - self._half_current  # this frame's grid is the next one's previous
         if accumulate:
             self._accumulate(frame, settings, has_history)
         else:
             self.accumulated_frames = 0
 
-    def _half_textures(self, size: tuple[int, int]) -> tuple[moderngl.Texture, moderngl.Texture]:
-        """The half-resolution trace and its pixels' geometry (both RGBA16F), (re)made at `size`."""
-        if not self._half or self._half[0].size != size:
+    def _half_textures(
+        self, size: tuple[int, int]
+    ) -> tuple[moderngl.Texture, moderngl.Texture, moderngl.Texture, moderngl.Texture]:
+        """This frame's half-resolution trace and geometry, then the previous frame's (all RGBA16F),
+        (re)made at `size`."""
+        if not self._half or self._half[0].size != size or self._half_generation != self.targets.generation:
             for texture in self._half:
                 texture.release()
-            self._half = tuple(self.ctx.texture(size, 4, dtype="f2") for _ in range(2))
+            self._half = tuple(self.ctx.texture(size, 4, dtype="f2") for _ in range(4))
             for texture in self._half:
                 texture.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        return self._half[0], self._half[1]
+            self._half_valid = False
+            self._half_generation = self.targets.generation
+        c = 2 * self._half_current
+        p = 2 * (1 - self._half_current)
+        return self._half[c], self._half[c + 1], self._half[p], self._half[p + 1]
+
+    def _reuse(self, frame: FrameData, previous: tuple[moderngl.Texture, moderngl.Texture],
+               current: tuple[moderngl.Texture, moderngl.Texture]) -> None:
+        """Fill this frame's half-resolution grid from the previous one where its surfaces were
+        (reuse.comp); the trace then overwrites the pixels it traces this frame."""
+        t = self.targets
+        view = np.asarray(frame.view, dtype=float)
+        assert frame.previous_view_projection is not None
+        previous_vp = np.asarray(frame.previous_view_projection, dtype=float)
+        self.gpu.dispatch(
+            self.shaders.compute(REUSE_SHADER), current[0].size,
+            textures=[
+                ("u_previous", previous[0]),
+                ("u_previous_geometry", previous[1]),
+                ("u_depth", t[gbuffer.DEPTH]),
+                ("u_normal_metallic", t[gbuffer.NORMAL_METALLIC]),
+                ("u_albedo_roughness", t[gbuffer.ALBEDO_ROUGHNESS]),
+                ("u_motion", t[gbuffer.MOTION]),
+            ],
+            images=[(current[0], False, True, 0), (current[1], False, True, 0)],
+            uniforms={
+                "u_inverse_projection": np.linalg.inv(np.asarray(frame.projection, dtype=float)),
+                "u_view_rotation": view[:3, :3].copy(),
+                "u_view_to_previous_clip": np.asarray(frame.previous_view_projection, dtype=float)
+                @ np.linalg.inv(view),
+                "u_depth_tolerance": UPSAMPLE_DEPTH_TOLERANCE,
+                "u_previous_eye": tuple(float(v) for v in (view @ np.append(previous_eye(previous_vp), 1.0))[:3]),
+                "u_max_turn": REUSE_MAX_TURN,
+            },
+        )
 
     def _build_hiz(self) -> moderngl.Texture:
         """The min-depth pyramid of this frame's depth buffer (hiz.comp), every level."""

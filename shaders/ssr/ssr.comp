@@ -48,6 +48,8 @@ layout(rgba16f, binding = 1) writeonly uniform image2D u_geometry;
 #endif
 uniform int u_scale;                     // frame pixels per output pixel along each axis (1 or 2)
 uniform ivec2 u_offset;                  // which frame pixel of its u_scale^2 block an output pixel traces
+uniform int u_store_scale;               // output pixels per invocation along each axis (1, or 2 with reuse)
+uniform ivec2 u_store_offset;            // the output pixel of its block this frame traces
 
 uniform bool u_has_history;              // false: first frame, resize or camera cut -> all 0
 uniform mat4 u_inverse_projection;       // clip -> view
@@ -337,7 +339,9 @@ float facing_fade(vec3 dir, vec3 toward_camera) {
 }
 
 void main() {
-    ivec2 out_pixel = ivec2(gl_GlobalInvocationID.xy);
+    // The output pixel this invocation traces: every one, or with SSR.reuse one of each 2 x 2
+    // block of the half-resolution grid (u_store_scale 2, u_store_offset this frame's of the four).
+    ivec2 out_pixel = ivec2(gl_GlobalInvocationID.xy) * u_store_scale + u_store_offset;
     ivec2 grid = imageSize(u_reflection);
     if (out_pixel.x >= grid.x || out_pixel.y >= grid.y) {
         return;

@@ -10,7 +10,8 @@
 // the mip mode has one mirror ray per pixel, not a sampled lobe. Radiance is blended weighted by
 // confidence (premultiplied), so a reflection's edge does not darken toward the rays that missed;
 // the confidence itself is blended plainly. A pixel no neighbour agrees with (a thin silhouette)
-// gets no reflection (confidence 0): the environment alone, rather than another surface's.
+// gets no reflection (confidence 0): the environment alone, rather than another surface's. A
+// traced pixel marked unknown (confidence < 0: SSR.reuse had nothing to reuse there) is left out.
 //
 // Defines: LOCAL_SIZE.
 
@@ -33,7 +34,6 @@ uniform float u_depth_tolerance;        // plane distance, fraction of the view 
 uniform float u_max_roughness;          // above it nothing was traced
 layout(rgba16f, binding = 0) writeonly uniform image2D u_target;
 
-#define NORMAL_POWER 8.0
 
 // The view-space point of pixel `p` at view depth `d` (a perspective camera: every pixel's ray
 // passes through the eye, so the point on the near plane scales to depth d).
@@ -60,7 +60,7 @@ void main() {
     for (int k = 0; k < 4; ++k) {
         q[k] = clamp(base + ivec2(k & 1, k >> 1), ivec2(0), low_size - 1);
         r[k] = texelFetch(u_source, q[k], 0);
-        any_hit = any_hit || r[k].a > 0.0;
+        any_hit = any_hit || r[k].a > 0.0;       // (a < 0: unknown, SSR.reuse found nothing to reuse)
     }
     float depth = texelFetch(u_depth, p, 0).r;
     // No neighbour found anything (most pixels whose rays leave the screen), the sky, or a surface
@@ -75,24 +75,33 @@ void main() {
     float len = length(N);
     N = len > 0.0 ? u_view_rotation * (N / len) : vec3(0.0, 0.0, 1.0);
     float inv_tolerance = 1.0 / (u_depth_tolerance * max(d, 1e-4));
+    // A floor under the bilinear weights: a pixel on a traced pixel whose ray is unknown (with
+    // SSR.reuse) takes its neighbours', weighted by their agreement; elsewhere it changes nothing
+    // that a half float keeps.
     vec3 radiance = vec3(0.0);
     float confidence = 0.0;
     float total = 0.0;
+    float agreement = 0.0;                      // the best agreement of a known neighbour
     for (int k = 0; k < 4; ++k) {
         vec4 g = texelFetch(u_geometry, q[k], 0);
-        if (g.w <= 0.0) {
+        if (g.w <= 0.0 || r[k].a < 0.0) {
             continue;
         }
         ivec2 c = min(q[k] * u_scale + u_offset, size - 1);
         float plane = abs(dot(N, view_at(c, size, g.w) - P));
         vec2 b = mix(1.0 - frac_f, frac_f, vec2(k & 1, k >> 1));
-        float w = b.x * b.y * exp(-plane * inv_tolerance) * pow(max(dot(N, g.xyz), 0.0), NORMAL_POWER);
+        float facing = max(dot(N, g.xyz), 0.0);
+        facing *= facing;
+        facing *= facing;
+        float agree = exp(-plane * inv_tolerance) * facing * facing;   // cos^8 of the normals
+        agreement = max(agreement, agree);
+        float w = max(b.x * b.y, 1e-4) * agree;
         radiance += w * r[k].a * r[k].rgb;
         confidence += w * r[k].a;
         total += w;
     }
     vec4 result = vec4(0.0);
-    if (total > 1e-3 && confidence > 0.0) {
+    if (agreement > 1e-3 && confidence > 0.0) {
         result = vec4(radiance / confidence, confidence / total);
     }
     imageStore(u_target, p, result);
