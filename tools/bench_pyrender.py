@@ -21,7 +21,7 @@ way is timed with its shadow atlas redrawn (ShadowPass.cache off: what every fra
 camera or the scene moves); the default also with the atlas kept (a still scene). Rounds alternate
 the renderers and the ways; the figures are medians, the ratios medians of per-round ratios.
 
-    PYOPENGL_PLATFORM=egl python tools/bench_pyrender.py [SCENE] [--size 1280x720] [--rounds 15]
+    PYOPENGL_PLATFORM=egl python tools/bench_pyrender.py [SCENE] [--size 1280x720] [--rounds 15] [--settle 5]
         [--markdown] [--images DIR]
 """
 
@@ -167,6 +167,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("scene", nargs="?", type=Path, default=None)
     parser.add_argument("--size", default="1280x720")
     parser.add_argument("--rounds", type=int, default=15)
+    parser.add_argument("--settle", type=int, default=5,
+                        help="frames drawn after each switch of effects before the timed one (SSR's history "
+                             "and its reuse of the previous frames' rays: 5)")
     parser.add_argument("--markdown", action="store_true")
     parser.add_argument("--images", type=Path, help="write both frames as PNGs into this folder")
     args = parser.parse_args(argv)
@@ -236,7 +239,8 @@ def main(argv: list[str] | None = None) -> int:
         for name, (enabled, cached) in ways.items():
             with ctx:
                 use(enabled, cached)
-                system.process(world, 0.0)  # the switch's frame (its history, its atlas)
+                for _ in range(args.settle):  # the switch's frames: its history, its atlas, SSR's reuse
+                    system.process(world, 0.0)
                 ctx.finish()
                 t0 = time.perf_counter()
                 system.process(world, 0.0)

@@ -145,15 +145,20 @@ def main(argv: list[str] | None = None) -> int:
     versus_brute: dict[str, float] = {}
     most = 0
     if args.only != "strides":
-        glossy_ref = run(replace(base, mode="stochastic", rays=args.reference_rays, temporal=False), 1)
+        # The stochastic rows trace every pixel with the plain DDA (as the reference), so that they
+        # differ from it only in their rays; the mip rows are the defaults, and the defaults at full
+        # resolution without the glossy stride.
+        brute = {"half_res": False, "tracer": "dda", "glossy_stride": 1.0}
+        glossy_ref = run(replace(base, mode="stochastic", rays=args.reference_rays, temporal=False, **brute), 1)
         glossy.append((f"stochastic, {args.reference_rays} rays (reference)", glossy_ref, 0.0))
         glossy.append(("mip (default settings)", run(replace(base), args.rounds), 0.0))
+        glossy.append(("mip, full resolution, glossy stride 1", run(replace(base, **brute), args.rounds), 0.0))
         for rays in (int(v) for v in args.glossy_rays.split(",") if v):
-            result = run(replace(base, mode="stochastic", rays=rays, temporal=False), args.rounds)
+            result = run(replace(base, mode="stochastic", rays=rays, temporal=False, **brute), args.rounds)
             glossy.append((f"stochastic, {rays} rays", result, 0.0))
         for rays in (int(v) for v in args.temporal_rays.split(",") if v):
             # The accumulation is read after --temporal-frames frames (timed frames included).
-            settings = replace(base, mode="stochastic", rays=rays, temporal=True)
+            settings = replace(base, mode="stochastic", rays=rays, temporal=True, **brute)
             result = run(settings, args.rounds, settle=max(args.temporal_frames - 2 * args.rounds, 0))
             label = f"stochastic, {rays} rays, temporal (alpha {settings.temporal_alpha}, "
             label += f"clip {settings.temporal_clip})"
