@@ -247,6 +247,8 @@ class SSRPass(Pass):
             else:
                 self.reuse_frames = 0
             self._half_valid = has_history
+        else:
+            self._half_valid = False  # the grids are not kept up to date at full resolution
         self.gpu.dispatch(shader, launch, textures=textures, images=images, uniforms=uniforms)
         if settings.half_res:
             self.gpu.dispatch(
