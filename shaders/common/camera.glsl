@@ -2,7 +2,8 @@
 
 // World-space position of the surface at texture coordinate `uv` (0..1, origin at the bottom left,
 // as GL textures) whose depth-buffer value is `depth` (0..1, the default glDepthRange), given the
-// inverse of projection * view. NDC z is depth * 2 - 1 (OpenGL's [-1, 1] clip convention).
+// inverse of projection * view (given the inverse projection alone: the view-space position).
+// NDC z is depth * 2 - 1 (OpenGL's [-1, 1] clip convention).
 vec3 world_position_from_depth(vec2 uv, float depth, mat4 inverse_view_projection) {
     vec4 ndc = vec4(uv * 2.0 - 1.0, depth * 2.0 - 1.0, 1.0);
     vec4 world = inverse_view_projection * ndc;

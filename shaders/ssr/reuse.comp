@@ -52,8 +52,7 @@ void main() {
         imageStore(u_reflection, q, vec4(0.0));
         return;
     }
-    vec4 v = u_inverse_projection * vec4(pixel_center_uv(c, size) * 2.0 - 1.0, depth * 2.0 - 1.0, 1.0);
-    vec3 P = v.xyz / v.w;
+    vec3 P = world_position_from_depth(pixel_center_uv(c, size), depth, u_inverse_projection);   // view space
     vec3 N = normalize(u_view_rotation * texelFetch(u_normal_metallic, c, 0).xyz);
     imageStore(u_geometry, q, vec4(N, -P.z));
 
